@@ -1,0 +1,79 @@
+cmake_minimum_required(VERSION 3.20)
+project(yieldscale VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(YS_WERROR "Treat warnings as errors (CI)" OFF)
+option(YS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(YS_BENCHMARKS "Build the Google Benchmark targets" ON)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(tomlplusplus REQUIRED)
+find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
+find_package(GTest REQUIRED)
+find_package(Threads REQUIRED)
+
+# Warnings and sanitizers apply to the project's own targets only.
+add_library(ys_options INTERFACE)
+target_compile_options(ys_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow)
+if(YS_WERROR)
+  target_compile_options(ys_options INTERFACE -Werror)
+endif()
+if(YS_SANITIZE)
+  target_compile_options(ys_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                              -fno-sanitize-recover=undefined)
+  target_link_options(ys_options INTERFACE -fsanitize=address,undefined)
+endif()
+if(CMAKE_BUILD_TYPE STREQUAL "Release")
+  # No -ffast-math: bitwise reproducibility and NaN checks depend on IEEE semantics.
+  target_compile_options(ys_options INTERFACE -O3)
+endif()
+
+# Version and git revision are baked into one generated header.
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE YS_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT YS_GIT_REVISION)
+  set(YS_GIT_REVISION "unknown")
+endif()
+configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/yieldscale/version.h @ONLY)
+
+# One library per stage; sources are the .cc files of its folder tree.
+function(ys_library name dir)
+  file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/${dir}/*.cc)
+  add_library(${name} STATIC ${srcs})
+  target_include_directories(${name} PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
+  target_link_libraries(${name} PRIVATE ys_options)
+endfunction()
+
+ys_library(ys_h5 h5)
+target_link_libraries(ys_h5 PUBLIC HDF5::HDF5)
+
+ys_library(ys_sim sim)
+target_link_libraries(ys_sim PUBLIC Eigen3::Eigen ys_h5 PRIVATE tomlplusplus::tomlplusplus)
+
+foreach(stage pipeline fits reports)
+  file(GLOB_RECURSE stage_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/${stage}/*.cc)
+  if(stage_srcs)
+    ys_library(ys_${stage} ${stage})
+  endif()
+endforeach()
+if(TARGET ys_pipeline)
+  target_link_libraries(ys_pipeline PUBLIC ys_h5 PRIVATE tomlplusplus::tomlplusplus Threads::Threads)
+endif()
+
+file(GLOB_RECURSE app_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/app/*.cc)
+add_executable(yieldscale ${app_srcs})
+target_link_libraries(yieldscale PRIVATE ys_sim Boost::program_options ys_options)
+if(TARGET ys_pipeline)
+  target_link_libraries(yieldscale PRIVATE ys_pipeline)
+endif()
+
+enable_testing()
+add_subdirectory(tests)
