@@ -1,0 +1,76 @@
+#include "sim/dynamics/pressure_control.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace sim {
+
+template <int D>
+RelaxResult relax_fixed_box(System<D>& system, double target_pressure,
+                            const RelaxSettings& settings) {
+  // Typical contact force p D_s^(d-1), with D_s = 1.
+  const double force_tol = settings.force_tol * target_pressure;
+  if (settings.method == RelaxMethod::kFire) {
+    return fire_relax(system, settings.fire, force_tol, settings.max_iterations);
+  }
+  DampedVerletParams dv;
+  dv.dt = settings.damped_dt;
+  dv.damping_coefficient = settings.damping * std::sqrt(settings.large_mass * target_pressure);
+  return damped_verlet_relax(system, dv, force_tol, settings.max_iterations);
+}
+
+template <int D>
+PressureRelaxResult relax_at_pressure(System<D>& system, double target_pressure,
+                                      const RelaxSettings& settings, PairSums<D>* sums_out) {
+  PressureRelaxResult out;
+  const long long evals_before = system.force_evaluations;
+  PairSums<D> sums;
+  for (;;) {
+    const RelaxResult r = relax_fixed_box(system, target_pressure, settings);
+    ++out.relaxations;
+    out.iterations += r.iterations;
+    out.max_force = r.max_force;
+    sums = system.evaluate_sums();
+    const double volume = system.config.box.volume();
+    const double p = sums.virial.trace() / (D * volume);
+    out.pressure = p;
+    if (!r.converged) {
+      out.reason = "relaxation failed: " + r.reason;
+      break;
+    }
+    if (std::abs(p / target_pressure - 1.0) < settings.pressure_tol) {
+      out.converged = true;
+      out.reason = "force and pressure within tolerance";
+      break;
+    }
+    if (out.rescales >= settings.max_rescales) {
+      out.reason = "pressure rescale limit reached";
+      break;
+    }
+    double s;
+    if (sums.touching == 0 || !(p > 0.0)) {
+      s = 1.0 - settings.max_scale_step;
+    } else {
+      const double slope =
+          (1.0 - D) * p - system.contact.stiffness() * sums.r2_sum / volume;  // dp/ds < 0
+      s = 1.0 + (target_pressure - p) / slope;
+      s = std::clamp(s, 1.0 - settings.max_scale_step, 1.0 + settings.max_scale_step);
+    }
+    system.config.scale(s);
+    system.note_moved(0.0);
+    out.scale *= s;
+    ++out.rescales;
+  }
+  out.force_evaluations = system.force_evaluations - evals_before;
+  if (sums_out) *sums_out = sums;
+  return out;
+}
+
+template RelaxResult relax_fixed_box<2>(System<2>&, double, const RelaxSettings&);
+template RelaxResult relax_fixed_box<3>(System<3>&, double, const RelaxSettings&);
+template PressureRelaxResult relax_at_pressure<2>(System<2>&, double, const RelaxSettings&,
+                                                  PairSums<2>*);
+template PressureRelaxResult relax_at_pressure<3>(System<3>&, double, const RelaxSettings&,
+                                                  PairSums<3>*);
+
+}  // namespace sim

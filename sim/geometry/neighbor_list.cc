@@ -1,0 +1,234 @@
+#include "sim/geometry/neighbor_list.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <stdexcept>
+
+namespace sim {
+
+namespace {
+
+// Smallest singular value of the simple-shear matrix [[1, g], [0, 1]].
+double shear_sigma_min(double g) { return std::sqrt(1.0 + 0.25 * g * g) - 0.5 * std::abs(g); }
+
+}  // namespace
+
+template <int D>
+NeighborList<D>::NeighborList(double cutoff, double skin) : cutoff_(cutoff), skin_(skin) {
+  if (!(cutoff > 0.0) || !(skin > 0.0)) {
+    throw std::invalid_argument("NeighborList: cutoff and skin must be positive");
+  }
+}
+
+template <int D>
+void NeighborList<D>::build(const Configuration<D>& c) {
+  interior_.clear();
+  boundary_.clear();
+  const double r = radius();
+  bool cells = c.box.min_length() > 2.0 * r;
+  for (int a = 0; a < D; ++a) cells = cells && std::floor(c.box.length(a) / r) >= 3.0;
+  uses_cells_ = cells;
+  if (cells) {
+    build_cells(c);
+  } else {
+    build_all_pairs(c);
+  }
+  sort_pairs();
+  reference_ = c.position;
+  reference_strain_ = c.box.strain();
+  reference_length_x_ = c.box.length(0);
+  motion_bound_ = 0.0;
+  ++builds_;
+}
+
+template <int D>
+void NeighborList<D>::add_pair(std::uint32_t i, std::uint32_t j, const std::array<int, D>& n) {
+  bool zero = true;
+  for (int a = 0; a < D; ++a) zero = zero && n[a] == 0;
+  if (zero) {
+    interior_.emplace_back(i, j);
+  } else {
+    boundary_.push_back({i, j, n});
+  }
+}
+
+template <int D>
+void NeighborList<D>::sort_pairs() {
+  std::sort(interior_.begin(), interior_.end());
+  std::sort(boundary_.begin(), boundary_.end(), [](const ImagePair& a, const ImagePair& b) {
+    if (a.i != b.i) return a.i < b.i;
+    if (a.j != b.j) return a.j < b.j;
+    return a.image < b.image;
+  });
+}
+
+template <int D>
+void NeighborList<D>::build_cells(const Configuration<D>& c) {
+  const auto& box = c.box;
+  const double r2 = radius() * radius();
+  std::array<int, D> n_cells;
+  Vec<D> width;
+  int total = 1;
+  for (int a = 0; a < D; ++a) {
+    n_cells[a] = static_cast<int>(std::floor(box.length(a) / radius()));
+    width[a] = box.length(a) / n_cells[a];
+    total *= n_cells[a];
+  }
+  auto cell_coord = [&](double x, int a) {
+    int k = static_cast<int>(x / width[a]);
+    return std::clamp(k, 0, n_cells[a] - 1);
+  };
+  auto cell_index = [&](const std::array<int, D>& k) {
+    int idx = k[D - 1];
+    for (int a = D - 2; a >= 0; --a) idx = idx * n_cells[a] + k[a];
+    return idx;
+  };
+
+  // Cells are found from wrapped copies; pair separations from the positions themselves.
+  const int n = c.size();
+  wrapped_ = c.position;
+  for (auto& x : wrapped_) box.wrap(x);
+  // Counting sort of the particles by cell: deterministic order (by particle index in a cell).
+  cell_of_.assign(n, 0);
+  cell_start_.assign(total + 1, 0);
+  for (int i = 0; i < n; ++i) {
+    std::array<int, D> k;
+    for (int a = 0; a < D; ++a) k[a] = cell_coord(wrapped_[i][a], a);
+    cell_of_[i] = cell_index(k);
+    ++cell_start_[cell_of_[i] + 1];
+  }
+  for (int k = 0; k < total; ++k) cell_start_[k + 1] += cell_start_[k];
+  cell_particles_.assign(n, 0);
+  {
+    std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
+    for (int i = 0; i < n; ++i) cell_particles_[fill[cell_of_[i]]++] = i;
+  }
+
+  const double lx = box.length(0);
+  const double ly = box.length(1);
+  const double offset = box.offset();
+  const double unwrapped = box.unwrapped_offset();
+
+  for (int i = 0; i < n; ++i) {
+    const Vec<D>& xi = wrapped_[i];
+    const int cy = cell_coord(xi[1], 1);
+    for (int dy = -1; dy <= 1; ++dy) {
+      int row = cy + dy;
+      const int ny = row < 0 ? -1 : (row >= n_cells[1] ? 1 : 0);
+      row -= ny * n_cells[1];
+      // The image of j across the y face sits at x_j + ny * offset: search around x_i - ny*offset.
+      double xs = xi[0] - ny * offset;
+      xs -= std::floor(xs / lx) * lx;
+      const int cx = cell_coord(xs, 0);
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int col = (cx + dx + n_cells[0]) % n_cells[0];
+        const int z_span = D == 3 ? 1 : 0;
+        for (int dz = -z_span; dz <= z_span; ++dz) {
+          std::array<int, D> k;
+          k[0] = col;
+          k[1] = row;
+          if constexpr (D == 3) k[2] = (cell_coord(xi[2], 2) + dz + n_cells[2]) % n_cells[2];
+          const int cell = cell_index(k);
+          for (int p = cell_start_[cell]; p < cell_start_[cell + 1]; ++p) {
+            const int j = cell_particles_[p];
+            if (j <= i) continue;
+            Vec<D> d = c.position[i] - c.position[j];
+            std::array<int, D> img;
+            img[1] = static_cast<int>(std::nearbyint(d[1] / ly));
+            d[1] -= img[1] * ly;
+            d[0] -= img[1] * unwrapped;
+            img[0] = static_cast<int>(std::nearbyint(d[0] / lx));
+            d[0] -= img[0] * lx;
+            if constexpr (D == 3) {
+              img[2] = static_cast<int>(std::nearbyint(d[2] / box.length(2)));
+              d[2] -= img[2] * box.length(2);
+            }
+            if (d.squaredNorm() < r2) add_pair(i, j, img);
+          }
+        }
+      }
+    }
+  }
+}
+
+template <int D>
+void NeighborList<D>::build_all_pairs(const Configuration<D>& c) {
+  const auto& box = c.box;
+  const double r = radius();
+  const double r2 = r * r;
+  const double lx = box.length(0);
+  const double ly = box.length(1);
+  const double unwrapped = box.unwrapped_offset();
+  const int reach_y = static_cast<int>(std::ceil(r / ly));
+  const int reach_x = static_cast<int>(std::ceil(r / lx));
+  const int reach_z = D == 3 ? static_cast<int>(std::ceil(r / box.length(D - 1))) : 0;
+  const int n = c.size();
+  for (int i = 0; i < n; ++i) {
+    for (int j = i; j < n; ++j) {
+      const Vec<D> d0 = c.position[i] - c.position[j];
+      for (int ny = -reach_y; ny <= reach_y; ++ny) {
+        const double dx0 = d0[0] - ny * unwrapped;
+        const int cx = static_cast<int>(std::nearbyint(dx0 / lx));
+        for (int nx = cx - reach_x; nx <= cx + reach_x; ++nx) {
+          const int cz =
+              D == 3 ? static_cast<int>(std::nearbyint(d0[D - 1] / box.length(D - 1))) : 0;
+          for (int nz = cz - reach_z; nz <= cz + reach_z; ++nz) {
+            std::array<int, D> img;
+            img[0] = nx;
+            img[1] = ny;
+            if constexpr (D == 3) img[2] = nz;
+            if (i == j) {
+              // A particle and its own image: keep one of each +-n pair, never n = 0.
+              int first = 0;
+              for (int a = D - 1; a >= 0; --a) {
+                if (img[a] != 0) first = img[a];
+              }
+              if (first <= 0) continue;
+            }
+            const Vec<D> d = d0 - box.image_shift(img);
+            if (d.squaredNorm() < r2) add_pair(i, j, img);
+          }
+        }
+      }
+    }
+  }
+}
+
+template <int D>
+double NeighborList<D>::allowed_displacement(const Configuration<D>& c) const {
+  const double s = c.box.length(0) / reference_length_x_;
+  const double sigma_min = s * shear_sigma_min(c.box.strain() - reference_strain_);
+  return 0.5 * (sigma_min * radius() - cutoff_);
+}
+
+template <int D>
+double NeighborList<D>::max_nonaffine_displacement(const Configuration<D>& c) const {
+  const double s = c.box.length(0) / reference_length_x_;
+  const double dg = c.box.strain() - reference_strain_;
+  double worst = 0.0;
+  for (int i = 0; i < c.size(); ++i) {
+    Vec<D> affine = reference_[i];
+    affine[0] += dg * affine[1];
+    affine *= s;
+    worst = std::max(worst, c.box.minimum_image(c.position[i] - affine).squaredNorm());
+  }
+  return std::sqrt(worst);
+}
+
+template <int D>
+bool NeighborList<D>::update(const Configuration<D>& c, double max_step) {
+  assert(static_cast<int>(reference_.size()) == c.size());
+  motion_bound_ += max_step;
+  const double allowed = allowed_displacement(c);
+  if (motion_bound_ < allowed) return false;
+  motion_bound_ = max_nonaffine_displacement(c);
+  if (motion_bound_ < allowed) return false;
+  build(c);
+  return true;
+}
+
+template class NeighborList<2>;
+template class NeighborList<3>;
+
+}  // namespace sim

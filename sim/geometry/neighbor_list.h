@@ -1,0 +1,103 @@
+// NeighborList: every pair of particles (and of images) closer than cutoff + skin, kept valid
+// under motion, affine simple shear and uniform box scaling.
+//
+// What it is for: the force loop visits list pairs only. What it does not do: physics; it
+// does not know which pairs actually touch.
+//
+// Pairs are stored half (i < j, each pair once). A pair whose minimum image is in the primary
+// cell goes to `interior()` as (i, j); a pair across a face goes to `boundary()` with the integer
+// image n, so that the separation is d = x_i - x_j - box.image_shift(n). Image shifts use the
+// unwrapped Lees-Edwards offset, so they stay continuous while the strain grows between
+// rebuilds.
+//
+// Determinism: pairs are kept sorted by (i, j, image) whatever the build method and whenever
+// the list was built, and positions are never changed by the list (cells are found from
+// wrapped copies). Every pair that touches is in any valid list, so the forces summed in list
+// order are the same bits whenever the list was last rebuilt: a run resumed from a checkpoint
+// (which rebuilds) continues bit-for-bit.
+//
+// Construction: a cell list when every box length holds at least three cells of width >=
+// cutoff + skin (each candidate cell is then visited once, so no pair is found twice, at any
+// offset); otherwise, in small boxes, all pairs against every image within reach, which also
+// finds several images of one pair (and of a particle with itself) when the box is smaller than
+// twice the list radius.
+//
+// Validity: after the list is built at reference positions x0, the current positions are
+// x = A x0 + u, where A is the affine map of the box since the build (shear by the strain change,
+// isotropic scale s) and u the non-affine displacement. A pair outside the list radius r_l at
+// the build is then at least sigma_min(A) r_l - 2 max|u| apart, sigma_min(A) the smallest
+// singular value of A. The list is rebuilt when that bound falls below the cutoff. Callers
+// report an upper bound of each non-affine move (update()); the exact max|u| is computed only
+// when the running bound gets close.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "sim/geometry/configuration.h"
+
+namespace sim {
+
+template <int D>
+class NeighborList {
+ public:
+  struct ImagePair {
+    std::uint32_t i;
+    std::uint32_t j;
+    std::array<int, D> image;
+  };
+
+  // cutoff: the largest interaction distance (the large-large contact distance); skin > 0.
+  NeighborList(double cutoff, double skin);
+
+  // Rebuilds the list at the current positions (which need not be wrapped).
+  void build(const Configuration<D>& c);
+
+  // To be called after every non-affine move of the positions, with max_step >= the largest
+  // distance any particle moved in it (0 after affine steps or box scaling only). Rebuilds
+  // when the list could miss a pair. Returns true if it rebuilt.
+  bool update(const Configuration<D>& c, double max_step);
+
+  const std::vector<std::pair<std::uint32_t, std::uint32_t>>& interior() const { return interior_; }
+  const std::vector<ImagePair>& boundary() const { return boundary_; }
+
+  double cutoff() const { return cutoff_; }
+  double radius() const { return cutoff_ + skin_; }
+  long long builds() const { return builds_; }
+  bool uses_cells() const { return uses_cells_; }
+
+ private:
+  void build_cells(const Configuration<D>& c);
+  void build_all_pairs(const Configuration<D>& c);
+  void add_pair(std::uint32_t i, std::uint32_t j, const std::array<int, D>& n);
+  void sort_pairs();
+  double max_nonaffine_displacement(const Configuration<D>& c) const;
+  double allowed_displacement(const Configuration<D>& c) const;
+
+  double cutoff_;
+  double skin_;
+  bool uses_cells_ = false;
+  long long builds_ = 0;
+
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> interior_;
+  std::vector<ImagePair> boundary_;
+
+  // State at the last build.
+  std::vector<Vec<D>> reference_;
+  double reference_strain_ = 0.0;
+  double reference_length_x_ = 1.0;
+  double motion_bound_ = 0.0;
+
+  // Cell-list scratch, kept to avoid reallocation.
+  std::vector<int> cell_of_;
+  std::vector<int> cell_start_;
+  std::vector<int> cell_particles_;
+  std::vector<Vec<D>> wrapped_;
+};
+
+extern template class NeighborList<2>;
+extern template class NeighborList<3>;
+
+}  // namespace sim

@@ -1,0 +1,62 @@
+// Forces, energy and virial of harmonic contacts over a neighbor list.
+//
+// compute_forces() is the hot kernel: it writes the net force on every particle and, only when
+// asked (template flag), the energy, the virial W_ab = sum_pairs d_a F_b and the sum of r^2 over
+// touching pairs used by pressure control. What is not asked for is not computed.
+//
+// Sign convention (DESIGN.md 4): d = x_i - x_j, F the force on i, so W is positive under
+// compression; stress sigma = W / V, pressure p = tr(W) / (d V), stress ratio mu = -sigma_xy / p.
+#pragma once
+
+#include <cmath>
+#include <vector>
+
+#include "sim/geometry/neighbor_list.h"
+#include "sim/geometry/vec.h"
+#include "sim/interaction/harmonic_contact.h"
+#include "sim/interaction/pair_loop.h"
+
+namespace sim {
+
+template <int D>
+struct PairSums {
+  double energy = 0.0;
+  Mat<D> virial = Mat<D>::Zero();
+  double r2_sum = 0.0;  // sum of r^2 over touching pairs (pressure control's derivative)
+  long long touching = 0;
+};
+
+// Sets force[i] to the net contact force on i. With kSums, also fills *sums.
+template <int D, bool kSums>
+void compute_forces(const Configuration<D>& c, const NeighborList<D>& list,
+                    const HarmonicContact& contact, std::vector<Vec<D>>& force,
+                    PairSums<D>* sums = nullptr) {
+  force.assign(c.position.size(), Vec<D>::Zero());
+  Vec<D>* f = force.data();
+  double energy = 0.0;
+  double r2_sum = 0.0;
+  long long touching = 0;
+  Mat<D> virial = Mat<D>::Zero();
+  for_each_touching_pair(
+      c, list, [&](std::uint32_t i, std::uint32_t j, const Vec<D>& d, double r2, double sigma) {
+        const double r = std::sqrt(r2);
+        const PairTerm t = contact(r, sigma);
+        const Vec<D> fij = t.force_over_r * d;
+        f[i] += fij;
+        f[j] -= fij;
+        if constexpr (kSums) {
+          energy += t.energy;
+          virial.noalias() += d * fij.transpose();
+          r2_sum += r2;
+          ++touching;
+        }
+      });
+  if constexpr (kSums) {
+    sums->energy = energy;
+    sums->virial = virial;
+    sums->r2_sum = r2_sum;
+    sums->touching = touching;
+  }
+}
+
+}  // namespace sim
