@@ -6,6 +6,7 @@
 #include <optional>
 #include <stdexcept>
 
+#include "sim/io/convert.h"
 #include "sim/io/trajectory_schema.h"
 #include "sim/observe/contacts.h"
 #include "sim/observe/mechanics.h"
@@ -26,6 +27,10 @@ std::vector<SeriesColumn> series_layout(const io::SceneSpec& spec) {
     columns.push_back(std::move(c));
   }
   return columns;
+}
+
+std::size_t predictor_state_size(const io::SceneSpec& spec) {
+  return 3 + static_cast<std::size_t>(spec.N) * static_cast<std::size_t>(spec.dimension);
 }
 
 namespace {
@@ -81,23 +86,6 @@ void append_row(const std::vector<SeriesColumn>& layout, const StepMeasurement<D
       throw std::logic_error("series_layout: no measurement for observable " + n);
     }
   }
-}
-
-template <int D>
-io::Snapshot make_snapshot(const Configuration<D>& c, std::int64_t step) {
-  io::Snapshot s;
-  s.dimension = D;
-  s.step = step;
-  s.strain = c.box.strain();
-  s.offset = c.box.offset();
-  for (int a = 0; a < D; ++a) s.box_lengths.push_back(c.box.length(a));
-  s.position.reserve(c.position.size() * D);
-  for (auto x : c.position) {
-    c.box.wrap(x);
-    for (int a = 0; a < D; ++a) s.position.push_back(x[a]);
-  }
-  s.diameter = c.diameter;
-  return s;
 }
 
 // The predictor: between plastic events the non-affine response to a strain step is nearly
@@ -171,7 +159,8 @@ io::ResumeState resume_state(const Configuration<D>& c, std::int64_t step,
 
 template <int D>
 io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::EventSink& sink,
-                         const io::ResumeState* resume, const ProgressCallback& progress) {
+                         const io::ResumeState* resume, const ProgressCallback& progress,
+                         const std::atomic<bool>* stop) {
   using clock = std::chrono::steady_clock;
   const auto t0 = clock::now();
   io::RunSummary summary;
@@ -241,7 +230,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     predictor.last_stress_ratio = m.mechanics.stress_ratio;
     append_row(layout, m, 0.0, row);
     sink.on_step(0, row);
-    if (spec.snapshot_at(0)) sink.on_snapshot(make_snapshot(sys.config, 0));
+    if (spec.snapshot_at(0)) sink.on_snapshot(io::to_snapshot(sys.config, 0));
     sink.on_checkpoint(resume_state(sys.config, 0, predictor));
   }
   System<D>& sys = *system_holder;
@@ -287,13 +276,21 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
 
     append_row(layout, m, new_strain, row);
     sink.on_step(step, row);
-    if (spec.snapshot_at(step)) sink.on_snapshot(make_snapshot(sys.config, step));
+    if (spec.snapshot_at(step)) sink.on_snapshot(io::to_snapshot(sys.config, step));
     if (step % kWrapInterval == 0) {
       sys.config.wrap_all();
       sys.list.build(sys.config);
     }
-    if (step % spec.output.flush_every == 0 || step == n_steps) {
+    const bool stopping = stop != nullptr && stop->load();
+    if (step % spec.output.flush_every == 0 || step == n_steps || stopping) {
       sink.on_checkpoint(resume_state(sys.config, step, predictor));
+    }
+    if (stopping && step < n_steps) {
+      summary.steps_done = step;
+      summary.interrupted = true;
+      summary.force_evaluations = sys.force_evaluations;
+      summary.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();
+      return summary;
     }
 
     iterations_since_report += r.iterations;
@@ -322,14 +319,17 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
 }
 
 template io::RunSummary run_scene<2>(const io::SceneSpec&, std::uint64_t, io::EventSink&,
-                                     const io::ResumeState*, const ProgressCallback&);
+                                     const io::ResumeState*, const ProgressCallback&,
+                                     const std::atomic<bool>*);
 template io::RunSummary run_scene<3>(const io::SceneSpec&, std::uint64_t, io::EventSink&,
-                                     const io::ResumeState*, const ProgressCallback&);
+                                     const io::ResumeState*, const ProgressCallback&,
+                                     const std::atomic<bool>*);
 
 io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::EventSink& sink,
-                         const io::ResumeState* resume, const ProgressCallback& progress) {
-  if (spec.dimension == 2) return run_scene<2>(spec, seed, sink, resume, progress);
-  if (spec.dimension == 3) return run_scene<3>(spec, seed, sink, resume, progress);
+                         const io::ResumeState* resume, const ProgressCallback& progress,
+                         const std::atomic<bool>* stop) {
+  if (spec.dimension == 2) return run_scene<2>(spec, seed, sink, resume, progress, stop);
+  if (spec.dimension == 3) return run_scene<3>(spec, seed, sink, resume, progress, stop);
   throw std::invalid_argument("dimension must be 2 or 3");
 }
 

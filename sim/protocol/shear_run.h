@@ -11,6 +11,7 @@
 // checkpoint; positions are wrapped only at fixed steps; see NeighborList on summation order).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -49,16 +50,23 @@ struct Progress {
 using ProgressCallback = std::function<void(const Progress&)>;
 
 // Runs the scene with `seed` (fresh, or from `resume` when given). Returns what happened; a
-// relaxation that did not converge is reported in the summary and the run goes on.
+// relaxation that did not converge is reported in the summary and the run goes on. When
+// *stop becomes true (e.g. from a signal handler) the run checkpoints after the current step
+// and returns with summary.interrupted set, without on_finish.
 template <int D>
 io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::EventSink& sink,
                          const io::ResumeState* resume = nullptr,
-                         const ProgressCallback& progress = {});
+                         const ProgressCallback& progress = {},
+                         const std::atomic<bool>* stop = nullptr);
 
 // Dispatches on spec.dimension (the one place dimension is chosen at run time).
 io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::EventSink& sink,
                          const io::ResumeState* resume = nullptr,
-                         const ProgressCallback& progress = {});
+                         const ProgressCallback& progress = {},
+                         const std::atomic<bool>* stop = nullptr);
+
+// Length of io::ResumeState::extra (the predictor state) for a scene.
+std::size_t predictor_state_size(const io::SceneSpec& spec);
 
 // Steps at which positions are wrapped back into the primary cell (and the list rebuilt).
 inline constexpr std::int64_t kWrapInterval = 1000;

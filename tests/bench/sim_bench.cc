@@ -1,0 +1,117 @@
+// Simulator benchmarks: the force kernel (ns per particle per evaluation) and whole strain
+// steps (wall time and force evaluations per step) for 2D N=1024 and 3D N=512 at p~ = 0.05 and
+// 1e-3, with FIRE and damped Verlet, with and without contact recording.
+//
+// Packings are prepared once per (d, N, p~) and cached for the process; the strain-step
+// benchmarks resume the shear protocol from the prepared state, so each iteration is a block of
+// real strain steps (affine step, prediction, relaxation at fixed pressure, measurement).
+#include <benchmark/benchmark.h>
+
+#include <map>
+#include <tuple>
+
+#include "sim/dynamics/system.h"
+#include "sim/io/convert.h"
+#include "sim/io/event_sink.h"
+#include "sim/io/scene.h"
+#include "sim/protocol/prepare.h"
+#include "sim/protocol/shear_run.h"
+
+namespace {
+
+sim::io::SceneSpec bench_scene(int d, int n, double p_tilde, const std::string& method,
+                               bool contacts, std::int64_t steps) {
+  std::vector<std::string> overrides = {"relax.method=" + method,
+                                        "gamma_max=" + std::to_string(steps * 1e-4),
+                                        "d_gamma=1e-4",
+                                        "output.flush_every=1000000",
+                                        "output.snapshot_first=false",
+                                        "output.snapshot_last=false"};
+  if (contacts) {
+    overrides.push_back(
+        "record=[\"shear_strain\",\"stress_tensor\",\"pressure\",\"stress_ratio\","
+        "\"potential_energy\",\"relax_iterations\",\"force_evaluations\",\"contact_number\","
+        "\"isostatic_contact_number\",\"rattlers\",\"contacts_made\",\"contacts_broken\"]");
+  }
+  const std::string toml = "dimension = " + std::to_string(d) + "\nN = " + std::to_string(n) +
+                           "\np_tilde = " + std::to_string(p_tilde) + "\n";
+  return sim::io::parse_scene(toml, overrides, "bench");
+}
+
+// Prepared state at step 0, cached per (d, N, p~).
+const sim::io::ResumeState& prepared(int d, int n, double p_tilde) {
+  static std::map<std::tuple<int, int, double>, sim::io::ResumeState> cache;
+  auto key = std::make_tuple(d, n, p_tilde);
+  auto it = cache.find(key);
+  if (it != cache.end()) return it->second;
+  auto spec = bench_scene(d, n, p_tilde, "fire", false, 0);
+  sim::io::MemorySink sink;
+  sim::run_scene(spec, 1, sink);
+  return cache.emplace(key, sink.checkpoints.front()).first->second;
+}
+
+template <int D>
+void BM_Forces(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  const auto& ck = prepared(D, n, p_tilde);
+  auto spec = bench_scene(D, n, p_tilde, "fire", false, 0);
+  sim::io::Snapshot snap;
+  snap.dimension = D;
+  snap.box_lengths = ck.box_lengths;
+  snap.strain = ck.strain;
+  snap.position = ck.position;
+  snap.diameter = sim::bidisperse_diameters(n, 1.4);
+  auto system = sim::make_system<D>(spec, sim::io::to_configuration<D>(snap));
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(system.evaluate_forces());
+  }
+  // Printed in seconds with an SI prefix: "15n" is 15 ns per particle per evaluation.
+  state.counters["per_particle"] =
+      benchmark::Counter(static_cast<double>(n) * static_cast<double>(state.iterations()),
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
+template <int D>
+void BM_StrainStep(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  const std::string method = state.range(2) == 0 ? "fire" : "damped_verlet";
+  const bool contacts = state.range(3) != 0;
+  constexpr std::int64_t kSteps = 20;
+  const auto& ck = prepared(D, n, p_tilde);
+  auto spec = bench_scene(D, n, p_tilde, method, contacts, kSteps);
+  long long evals = 0;
+  for (auto _ : state) {
+    sim::io::MemorySink sink;
+    auto summary = sim::run_scene(spec, 1, sink, &ck);
+    evals += summary.force_evaluations;
+  }
+  const double steps = static_cast<double>(kSteps) * static_cast<double>(state.iterations());
+  // Printed in seconds with an SI prefix: "1.2m" is 1.2 ms per strain step.
+  state.counters["per_step"] =
+      benchmark::Counter(steps, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["evals_per_step"] = static_cast<double>(evals) / steps;
+}
+
+void ForceArgs(benchmark::internal::Benchmark* b, int n) {
+  b->Args({n, 0})->Args({n, 1})->ArgNames({"N", "p_low"})->Unit(benchmark::kMicrosecond);
+}
+
+void StepArgs(benchmark::internal::Benchmark* b, int n) {
+  for (int p : {0, 1}) {
+    for (int method : {0, 1}) {
+      for (int contacts : {0, 1}) b->Args({n, p, method, contacts});
+    }
+  }
+  b->ArgNames({"N", "p_low", "damped", "contacts"})->Unit(benchmark::kMillisecond);
+}
+
+BENCHMARK(BM_Forces<2>)->Apply([](auto* b) { ForceArgs(b, 1024); });
+BENCHMARK(BM_Forces<3>)->Apply([](auto* b) { ForceArgs(b, 512); });
+BENCHMARK(BM_StrainStep<2>)->Apply([](auto* b) { StepArgs(b, 1024); }) -> Iterations(3);
+BENCHMARK(BM_StrainStep<3>)->Apply([](auto* b) { StepArgs(b, 512); }) -> Iterations(3);
+
+}  // namespace
+
+BENCHMARK_MAIN();
