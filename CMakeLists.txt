@@ -26,6 +26,11 @@ target_compile_options(ys_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow)
 if(YS_WERROR)
   target_compile_options(ys_options INTERFACE -Werror)
 endif()
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  # GCC 12 reports -Wrestrict inside libstdc++'s std::string operator+ at -O2/-O3, a false
+  # positive fixed in GCC 13 (GCC bug 105329); it would break -Werror builds on Debian 12.
+  target_compile_options(ys_options INTERFACE -Wno-restrict)
+endif()
 if(YS_SANITIZE)
   target_compile_options(ys_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                                               -fno-sanitize-recover=undefined)
