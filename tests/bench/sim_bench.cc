@@ -78,7 +78,8 @@ void BM_StrainStep(benchmark::State& state) {
   const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
   const std::string method = state.range(2) == 0 ? "fire" : "damped_verlet";
   const bool contacts = state.range(3) != 0;
-  constexpr std::int64_t kSteps = 20;
+  // The paper's damped dynamics needs 10-100x the force evaluations of FIRE: fewer steps.
+  const std::int64_t kSteps = method == "fire" ? 20 : 5;
   const auto& ck = prepared(D, n, p_tilde);
   auto spec = bench_scene(D, n, p_tilde, method, contacts, kSteps);
   long long evals = 0;
