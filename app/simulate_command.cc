@@ -123,10 +123,14 @@ int simulate_command(const std::vector<std::string>& args) {
       return;
     }
     char buf[200];
-    std::snprintf(buf, sizeof buf, "step %lld/%lld gamma %.4f mu %+.4f p~ %.5g it/step %.0f",
+    const double rate =
+        p.seconds > 0 ? static_cast<double>(p.step - p.first_step) / p.seconds : 0.0;
+    std::snprintf(buf, sizeof buf,
+                  "step %lld/%lld gamma %.4f mu %+.4f p~ %.5g it/step %.0f %.0f steps/s",
                   static_cast<long long>(p.step), static_cast<long long>(p.n_steps), p.strain,
-                  p.stress_ratio, p.p_tilde, p.iterations_per_step);
-    const double done = static_cast<double>(p.step) / static_cast<double>(p.n_steps);
+                  p.stress_ratio, p.p_tilde, p.iterations_per_step, rate);
+    const double done =
+        static_cast<double>(p.step - p.first_step) / static_cast<double>(p.n_steps - p.first_step);
     line.update(done, buf);
   };
   std::signal(SIGINT, request_stop);

@@ -300,6 +300,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
       Progress p;
       p.step = step;
       p.n_steps = n_steps;
+      p.first_step = start_step;
       p.strain = new_strain;
       p.stress_ratio = m.mechanics.stress_ratio;
       p.p_tilde = m.mechanics.p_tilde;

@@ -40,6 +40,7 @@ std::vector<SeriesColumn> series_layout(const io::SceneSpec& spec);
 struct Progress {
   std::int64_t step = 0;
   std::int64_t n_steps = 0;
+  std::int64_t first_step = 0;  // the step this invocation started from (resume)
   double strain = 0.0;
   double stress_ratio = 0.0;
   double p_tilde = 0.0;
