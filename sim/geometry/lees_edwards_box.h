@@ -79,7 +79,10 @@ class LeesEdwardsBox {
     const double ny = std::floor(x[1] / lengths_[1]);
     x[0] -= ny * offset();
     x[1] -= ny * lengths_[1];
-    if (x[1] >= lengths_[1]) x[1] -= lengths_[1];  // floor(1 - ulp) round-off guard
+    if (x[1] >= lengths_[1]) {  // y - ny L_y rounded up to L_y: one more y crossing
+      x[0] -= offset();
+      x[1] -= lengths_[1];
+    }
     if (x[1] < 0.0) x[1] = 0.0;
     wrap_axis(x, 0);
     if constexpr (D == 3) wrap_axis(x, 2);
