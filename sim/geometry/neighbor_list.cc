@@ -167,7 +167,9 @@ void NeighborList<D>::build_all_pairs(const Configuration<D>& c) {
   for (int i = 0; i < n; ++i) {
     for (int j = i; j < n; ++j) {
       const Vec<D> d0 = c.position[i] - c.position[j];
-      for (int ny = -reach_y; ny <= reach_y; ++ny) {
+      // Centred on the nearest y image: positions may lie outside the primary cell.
+      const int cy = static_cast<int>(std::nearbyint(d0[1] / ly));
+      for (int ny = cy - reach_y; ny <= cy + reach_y; ++ny) {
         const double dx0 = d0[0] - ny * unwrapped;
         const int cx = static_cast<int>(std::nearbyint(dx0 / lx));
         for (int nx = cx - reach_x; nx <= cx + reach_x; ++nx) {
