@@ -17,5 +17,6 @@ class UsageError : public std::runtime_error {
 int simulate_command(const std::vector<std::string>& args);
 int inspect_command(const std::vector<std::string>& args);
 int export_command(const std::vector<std::string>& args);
+int study_command(const std::vector<std::string>& args);
 
 }  // namespace app

@@ -15,7 +15,7 @@ namespace sim::io {
 // bit-for-bit as if never interrupted.
 struct ResumeState {
   std::int64_t step = -1;
-  std::vector<double> position;     // N * d, wrapped into the primary cell
+  std::vector<double> position;     // N * d, as held (not wrapped: wrapping is part of the run)
   std::vector<double> box_lengths;  // d
   double strain = 0.0;
   std::vector<double> extra;  // predictor state (see sim/protocol/shear_run.h)

@@ -1,0 +1,207 @@
+#include "study/study_spec.h"
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace study {
+
+namespace {
+
+std::string format_value(const toml::node& node) {
+  std::ostringstream out;
+  if (const auto* s = node.as_string()) {
+    out << toml::value<std::string>(s->get());  // quoted TOML string
+  } else if (const auto* a = node.as_array()) {
+    out << *a;
+  } else if (const auto* i = node.as_integer()) {
+    out << i->get();
+  } else if (const auto* f = node.as_floating_point()) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.17g", f->get());
+    out << buf;
+  } else if (const auto* b = node.as_boolean()) {
+    out << (b->get() ? "true" : "false");
+  } else if (const auto* t = node.as_table()) {
+    out << *t;
+  } else {
+    throw StudyError("unsupported value type (dates and times are not settings)");
+  }
+  return out.str();
+}
+
+// Flattens a table into dotted key=value overrides.
+void flatten(const toml::table& table, const std::string& prefix, std::vector<std::string>& out) {
+  for (const auto& [k, v] : table) {
+    const std::string key =
+        prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+    if (const auto* sub = v.as_table()) {
+      flatten(*sub, key, out);
+    } else {
+      out.push_back(key + "=" + format_value(v));
+    }
+  }
+}
+
+std::string shortest(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+[[noreturn]] void fail(std::string_view source, const std::string& what) {
+  throw StudyError(std::string(source) + ": " + what);
+}
+
+}  // namespace
+
+std::string text_hash(std::string_view text) {
+  std::uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : text) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  h ^= h >> 33;
+  h *= 0xff51afd7ed558ccdull;
+  h ^= h >> 33;
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+std::string run_relative_path(const sim::io::SceneSpec& scene, std::uint64_t seed) {
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "runs/d%d/p%s/N%d/seed%04llu.h5", scene.dimension,
+                shortest(scene.p_tilde).c_str(), scene.N, static_cast<unsigned long long>(seed));
+  return buf;
+}
+
+StudySpec parse_study(std::string_view text, std::string_view source) {
+  toml::table doc;
+  try {
+    doc = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    std::ostringstream msg;
+    msg << source << ":" << e.source().begin.line << ": " << e.description();
+    throw StudyError(msg.str());
+  }
+  StudySpec spec;
+  spec.source_text = std::string(text);
+  for (const auto& [k, v] : doc) {
+    const std::string key(k.str());
+    if (key != "study" && key != "scene" && key != "sweep" && key != "analysis" && key != "fit" &&
+        key != "report") {
+      fail(source,
+           "unknown table '" + key + "' (allowed: study, scene, sweep, analysis, fit, report)");
+    }
+    if (!v.is_table()) fail(source, "'" + key + "' must be a table ([" + key + "])");
+  }
+  const toml::table* st = doc["study"].as_table();
+  if (!st) fail(source, "missing [study] table (name, runs)");
+  for (const auto& [k, v] : *st) {
+    const std::string key(k.str());
+    if (key != "name" && key != "runs" && key != "seed_start") {
+      fail(source, "study." + key + ": unknown key (allowed: name, runs, seed_start)");
+    }
+  }
+  spec.name = (*st)["name"].value_or(std::string("study"));
+  const auto runs = (*st)["runs"].value<std::int64_t>();
+  if (!runs || *runs < 1 || *runs > 1000000) {
+    fail(source, "study.runs: must be an integer >= 1 (seeds per sweep point)");
+  }
+  spec.runs_per_point = static_cast<int>(*runs);
+  const auto seed_start = (*st)["seed_start"].value_or(std::int64_t{1});
+  if (seed_start < 0) fail(source, "study.seed_start: must be >= 0");
+  spec.seed_start = static_cast<std::uint64_t>(seed_start);
+
+  const toml::table* sw = doc["sweep"].as_table();
+  if (!sw) fail(source, "missing [sweep] table (N = [...], p_tilde = [...])");
+  for (const auto& [k, v] : *sw) {
+    const std::string key(k.str());
+    if (key != "N" && key != "p_tilde") {
+      fail(source, "sweep." + key + ": unknown key (the sweep takes N and p_tilde)");
+    }
+  }
+  const toml::array* sizes = (*sw)["N"].as_array();
+  const toml::array* pressures = (*sw)["p_tilde"].as_array();
+  if (!sizes || sizes->empty()) fail(source, "sweep.N: must be a non-empty array of integers");
+  if (!pressures || pressures->empty()) {
+    fail(source, "sweep.p_tilde: must be a non-empty array of numbers");
+  }
+  for (const auto& n : *sizes) {
+    const auto v = n.value<std::int64_t>();
+    if (!v || !n.is_integer()) fail(source, "sweep.N: every entry must be an integer");
+    spec.sizes.push_back(static_cast<int>(*v));
+  }
+  for (const auto& p : *pressures) {
+    const auto v = p.value<double>();
+    if (!v) fail(source, "sweep.p_tilde: every entry must be a number");
+    spec.pressures.push_back(*v);
+  }
+  if (std::set<int>(spec.sizes.begin(), spec.sizes.end()).size() != spec.sizes.size()) {
+    fail(source, "sweep.N: duplicate sizes");
+  }
+  if (std::set<double>(spec.pressures.begin(), spec.pressures.end()).size() !=
+      spec.pressures.size()) {
+    fail(source, "sweep.p_tilde: duplicate pressures");
+  }
+
+  std::vector<std::string> base;
+  if (const toml::table* sc = doc["scene"].as_table()) {
+    for (const char* swept : {"N", "p_tilde", "seed"}) {
+      if (sc->contains(swept)) {
+        fail(source, std::string("scene.") + swept +
+                         ": set by the sweep (sweep.N, sweep.p_tilde, study.runs), not in [scene]");
+      }
+    }
+    flatten(*sc, "", base);
+  }
+  if (const toml::table* t = doc["analysis"].as_table()) flatten(*t, "analysis", spec.analysis);
+  if (const toml::table* t = doc["fit"].as_table()) flatten(*t, "fit", spec.fit);
+  if (const toml::table* t = doc["report"].as_table()) flatten(*t, "report", spec.report);
+
+  // Every sweep point is a full scene, validated now.
+  std::vector<int> sizes_desc = spec.sizes;
+  std::sort(sizes_desc.rbegin(), sizes_desc.rend());
+  for (double p : spec.pressures) {
+    for (int n : sizes_desc) {
+      std::vector<std::string> overrides = base;
+      overrides.push_back("N=" + std::to_string(n));
+      overrides.push_back("p_tilde=" + format_value(toml::value<double>(p)));
+      sim::io::SceneSpec scene;
+      const std::string point =
+          std::string(source) + " [scene] at N=" + std::to_string(n) + ", p_tilde=" + shortest(p);
+      try {
+        // The dimension is required by a scene: take it from the base or fail there.
+        scene = sim::io::parse_scene("", overrides, point);
+      } catch (const sim::io::SceneError& e) {
+        throw StudyError(point + ": " + e.what());
+      }
+      for (int r = 0; r < spec.runs_per_point; ++r) {
+        PlannedRun run;
+        run.seed = spec.seed_start + static_cast<std::uint64_t>(r);
+        run.scene = scene;
+        run.scene.seed = run.seed;
+        run.run_id = sim::io::run_id(run.scene, run.seed);
+        run.relative_path = run_relative_path(run.scene, run.seed);
+        run.index = spec.runs.size();
+        spec.runs.push_back(std::move(run));
+      }
+    }
+  }
+  return spec;
+}
+
+StudySpec load_study(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw StudyError(path.string() + ": cannot read the study file");
+  std::ostringstream text;
+  text << in.rdbuf();
+  return parse_study(text.str(), path.string());
+}
+
+}  // namespace study
