@@ -174,8 +174,8 @@ int run_local(const fs::path& dir, const std::vector<study::ManifestEntry>& entr
   return 0;
 }
 
-int write_slurm(const fs::path& dir, const study::StudySpec& spec, std::size_t n_runs, int tasks,
-                bool submit) {
+int write_slurm(const fs::path& study_file, const fs::path& dir, const study::StudySpec& spec,
+                std::size_t n_runs, int tasks, bool submit) {
   const fs::path slurm = dir / "slurm";
   fs::create_directories(slurm);
   const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(tasks), n_runs);
@@ -216,7 +216,7 @@ int write_slurm(const fs::path& dir, const study::StudySpec& spec, std::size_t n
   std::fprintf(stderr,
                "submitted job array %s (%zu tasks); when it has finished: "
                "yieldscale study %s --out %s --collect\n",
-               job.c_str(), k, "STUDY.toml", dir.c_str());
+               job.c_str(), k, study_file.c_str(), dir.c_str());
   std::printf("%s\n", job.c_str());
   return 0;
 }
@@ -325,10 +325,12 @@ int study_command(const std::vector<std::string>& args) {
                    entries.size() - complete, entries.size());
       return 1;
     }
+    if (vm.count("no-analysis")) return 0;
     return collect(study_file, dir, spec, quiet);
   }
   if (backend == "slurm") {
-    return write_slurm(dir, spec, entries.size(), std::max(tasks, 1), !vm.count("no-submit"));
+    return write_slurm(study_file, dir, spec, entries.size(), std::max(tasks, 1),
+                       !vm.count("no-submit"));
   }
   if (backend == "mpi") {
     int rank = 0;
