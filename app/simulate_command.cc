@@ -12,6 +12,7 @@
 #include "app/command.h"
 #include "app/progress.h"
 #include "app/simulate_one.h"
+#include "app/snapshot_source.h"
 #include "sim/io/run_file.h"
 #include "sim/io/scene.h"
 #include "study/workspace.h"
@@ -35,6 +36,8 @@ constexpr const char* kUsage =
     "DIR/d<d>-N<N>-p<p~>-seed<S>.h5 (H5MD). Scene keys are listed in docs/scenes.md; --set\n"
     "overrides any of them with a dotted key (relax.method=damped_verlet). SIGINT/SIGTERM\n"
     "checkpoint and stop; --resume continues from the last checkpoint, bit for bit.\n"
+    "--from FILE shears a given configuration instead of a prepared one (pass it again with\n"
+    "--resume: the run's identity includes the configuration).\n"
     "With --manifest (a study workspace's manifest.tsv), runs study runs: one (--index), every\n"
     "run with index = I mod K (--shard/--shards, what a Slurm array task or MPI rank calls), or\n"
     "every run not claimed by another process (--claim). Complete runs are skipped, partial\n"
@@ -114,7 +117,13 @@ int simulate_command(const std::vector<std::string>& args) {
       "shard", po::value<std::size_t>(),
       "with --manifest: run entries with index = shard mod shards")(
       "shards", po::value<std::size_t>(), "with --shard: number of shards")(
-      "claim", "with --manifest: run every entry no other process has claimed");
+      "claim", "with --manifest: run every entry no other process has claimed")(
+      "from", po::value<std::string>(),
+      "start the shear from this configuration (run file, LAMMPS data or extended XYZ): no "
+      "preparation; N, dimension and diameters come from the file, the pressure target from the "
+      "scene")("from-step", po::value<std::int64_t>(),
+               "with --from a run file: the snapshot step (default: the last)")(
+      "dim", po::value<int>(), "with --from a LAMMPS data file of ambiguous dimension: 2 or 3");
   po::variables_map vm;
   po::store(po::command_line_parser(args).options(opts).run(), vm);
   if (vm.count("help")) {
@@ -163,10 +172,21 @@ int simulate_command(const std::vector<std::string>& args) {
     throw UsageError("--resume and --force exclude each other");
   }
   sim::io::SceneSpec spec = sim::io::load_scene(scene_path, overrides);
-  if (vm.count("seed")) {
-    spec.seed = vm["seed"].as<std::uint64_t>();
-    sim::io::validate(spec, scene_path);
+  if (vm.count("seed")) spec.seed = vm["seed"].as<std::uint64_t>();
+  std::optional<LoadedSnapshot> initial;
+  if (vm.count("from")) {
+    std::optional<std::int64_t> step;
+    std::optional<int> dim;
+    if (vm.count("from-step")) step = vm["from-step"].as<std::int64_t>();
+    if (vm.count("dim")) dim = vm["dim"].as<int>();
+    initial = load_snapshot(vm["from"].as<std::string>(), step, dim);
+    spec.N = static_cast<int>(initial->snapshot.size());
+    spec.dimension = initial->snapshot.dimension;
+    options.initial = &initial->snapshot;
+  } else if (vm.count("from-step") || vm.count("dim")) {
+    throw UsageError("--from-step and --dim go with --from");
   }
+  sim::io::validate(spec, scene_path);
   fs::create_directories(out_dir);
   const fs::path path = fs::path(out_dir) / run_file_name(spec, spec.seed);
   std::signal(SIGINT, request_stop);

@@ -26,7 +26,7 @@ std::string shortest(double v) {
 SimulateOutcome simulate_one(const sim::io::SceneSpec& spec, const fs::path& path,
                              const SimulateOptions& options, const std::atomic<bool>* stop) {
   const std::uint64_t seed = spec.seed;
-  const std::string run_id = sim::io::run_id(spec, seed);
+  const std::string run_id = sim::io::run_identity(spec, seed, options.initial);
   std::optional<sim::io::ResumeState> resume_state;
   std::optional<sim::io::RunFileWriter> writer;
   if (fs::exists(path)) {
@@ -53,6 +53,7 @@ SimulateOutcome simulate_one(const sim::io::SceneSpec& spec, const fs::path& pat
         sim::io::Checkpoint checkpoint;
         writer.emplace(sim::io::RunFileWriter::resume(path, &checkpoint));
         resume_state = sim::io::to_resume_state(checkpoint);
+        resume_state->diameter = reader.header().diameter;
       } else {
         fs::remove(path);  // killed before its first checkpoint: nothing to keep
       }
@@ -60,7 +61,8 @@ SimulateOutcome simulate_one(const sim::io::SceneSpec& spec, const fs::path& pat
   }
   fs::create_directories(path.parent_path());
   if (!writer) {
-    writer.emplace(sim::io::RunFileWriter::create(path, sim::io::make_run_header(spec, seed)));
+    writer.emplace(sim::io::RunFileWriter::create(
+        path, sim::io::make_run_header(spec, seed, options.initial)));
   }
   sim::io::H5mdSink sink(std::move(*writer));
 
@@ -83,7 +85,8 @@ SimulateOutcome simulate_one(const sim::io::SceneSpec& spec, const fs::path& pat
     line.update(done, buf);
   };
   const sim::io::RunSummary summary =
-      sim::run_scene(spec, seed, sink, resume_state ? &*resume_state : nullptr, progress, stop);
+      sim::run_scene(spec, seed, sink, resume_state ? &*resume_state : nullptr, progress, stop,
+                     resume_state ? nullptr : options.initial);
 
   char buf[400];
   std::snprintf(buf, sizeof buf, "%s: %s at step %lld/%lld, %.1f s, %lld force evaluations%s%s",

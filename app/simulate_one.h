@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "sim/io/scene.h"
+#include "sim/io/snapshot.h"
 
 namespace app {
 
@@ -14,6 +15,7 @@ struct SimulateOptions {
   bool resume = false;
   bool force = false;
   bool quiet = false;
+  const sim::io::Snapshot* initial = nullptr;  // start from this configuration (--from)
 };
 
 enum class SimulateStatus { kDone, kAlreadyComplete, kInterrupted, kFailed };

@@ -18,7 +18,8 @@ struct ResumeState {
   std::vector<double> position;     // N * d, as held (not wrapped: wrapping is part of the run)
   std::vector<double> box_lengths;  // d
   double strain = 0.0;
-  std::vector<double> extra;  // predictor state (see sim/protocol/shear_run.h)
+  std::vector<double> extra;     // predictor state (see sim/protocol/shear_run.h)
+  std::vector<double> diameter;  // N; empty means the scene's bidisperse species
 };
 
 struct RunSummary {

@@ -14,8 +14,15 @@
 
 namespace sim::io {
 
-// The run-file header of a scene: settings, species, series and snapshot layout.
-RunHeader make_run_header(const SceneSpec& spec, std::uint64_t seed);
+// The identity of a run: run_id(spec, seed), or for a run started from a given configuration
+// (simulate --from) a hash of that id and every byte of the configuration.
+std::string run_identity(const SceneSpec& spec, std::uint64_t seed,
+                         const Snapshot* initial = nullptr);
+
+// The run-file header of a scene: settings, species, series and snapshot layout. With
+// `initial`, its diameters and a `from` setting (the configuration's hash) are recorded.
+RunHeader make_run_header(const SceneSpec& spec, std::uint64_t seed,
+                          const Snapshot* initial = nullptr);
 
 class H5mdSink : public EventSink {
  public:

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <optional>
 #include <stdexcept>
 
@@ -30,7 +31,7 @@ std::vector<SeriesColumn> series_layout(const io::SceneSpec& spec) {
 }
 
 std::size_t predictor_state_size(const io::SceneSpec& spec) {
-  return 3 + static_cast<std::size_t>(spec.N) * static_cast<std::size_t>(spec.dimension);
+  return 4 + static_cast<std::size_t>(spec.N) * static_cast<std::size_t>(spec.dimension);
 }
 
 namespace {
@@ -97,11 +98,12 @@ struct Predictor {
   bool active = false;
   double scale = 1.0;
   double last_stress_ratio = 0.0;
+  double base_strain = 0.0;  // box strain of the initial state (non-zero with --from)
   std::vector<Vec<D>> displacement;
 
-  static constexpr std::size_t kHeader = 3;
+  static constexpr std::size_t kHeader = 4;
   std::vector<double> save() const {
-    std::vector<double> e{active ? 1.0 : 0.0, scale, last_stress_ratio};
+    std::vector<double> e{active ? 1.0 : 0.0, scale, last_stress_ratio, base_strain};
     for (const auto& u : displacement) {
       for (int a = 0; a < D; ++a) e.push_back(u[a]);
     }
@@ -116,6 +118,7 @@ struct Predictor {
     active = e[0] != 0.0;
     scale = e[1];
     last_stress_ratio = e[2];
+    base_strain = e[3];
     for (int i = 0; i < n; ++i) {
       for (int a = 0; a < D; ++a) displacement[i][a] = e[kHeader + i * D + a];
     }
@@ -125,8 +128,10 @@ struct Predictor {
 template <int D>
 Configuration<D> configuration_from(const io::SceneSpec& spec, const io::ResumeState& state) {
   Configuration<D> c;
-  c.diameter = bidisperse_diameters(spec.N, spec.particles.size_ratio);
-  if (state.position.size() != static_cast<std::size_t>(spec.N) * D ||
+  c.diameter = state.diameter.empty() ? bidisperse_diameters(spec.N, spec.particles.size_ratio)
+                                      : state.diameter;
+  if (c.diameter.size() != static_cast<std::size_t>(spec.N) ||
+      state.position.size() != static_cast<std::size_t>(spec.N) * D ||
       state.box_lengths.size() != static_cast<std::size_t>(D)) {
     throw std::runtime_error("checkpoint does not match the scene (N or dimension)");
   }
@@ -160,7 +165,7 @@ io::ResumeState resume_state(const Configuration<D>& c, std::int64_t step,
 template <int D>
 io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::EventSink& sink,
                          const io::ResumeState* resume, const ProgressCallback& progress,
-                         const std::atomic<bool>* stop) {
+                         const std::atomic<bool>* stop, const io::Snapshot* initial) {
   using clock = std::chrono::steady_clock;
   const auto t0 = clock::now();
   io::RunSummary summary;
@@ -212,8 +217,18 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     if (want_changes)
       previous_contacts = contact_keys(system_holder->config, system_holder->list, min_overlap);
   } else {
-    system_holder.emplace(make_system(spec, random_placement<D>(spec.N, spec.particles.size_ratio,
-                                                                spec.prepare.phi_start, seed)));
+    if (initial) {
+      Configuration<D> c = io::to_configuration<D>(*initial);
+      if (c.size() != spec.N) {
+        throw std::invalid_argument("initial configuration has " + std::to_string(c.size()) +
+                                    " particles, the scene N = " + std::to_string(spec.N));
+      }
+      predictor.base_strain = c.box.strain();
+      system_holder.emplace(make_system(spec, std::move(c)));
+    } else {
+      system_holder.emplace(make_system(spec, random_placement<D>(spec.N, spec.particles.size_ratio,
+                                                                  spec.prepare.phi_start, seed)));
+    }
     predictor.displacement.assign(spec.N, Vec<D>::Zero());
     if (progress) {
       Progress p;
@@ -241,7 +256,8 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
   const auto shear_start = clock::now();
   for (std::int64_t step = start_step + 1; step <= n_steps; ++step) {
     const double old_strain = sys.config.box.strain();
-    const double new_strain = static_cast<double>(step) * spec.d_gamma;
+    const double applied_strain = static_cast<double>(step) * spec.d_gamma;
+    const double new_strain = predictor.base_strain + applied_strain;
     sys.config.shear_affine(new_strain - old_strain, new_strain);
     double moved = 0.0;
     if (spec.relax.extrapolate) {
@@ -274,7 +290,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     }
     predictor.last_stress_ratio = m.mechanics.stress_ratio;
 
-    append_row(layout, m, new_strain, row);
+    append_row(layout, m, applied_strain, row);
     sink.on_step(step, row);
     if (spec.snapshot_at(step)) sink.on_snapshot(io::to_snapshot(sys.config, step));
     if (step % kWrapInterval == 0) {
@@ -301,7 +317,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
       p.step = step;
       p.n_steps = n_steps;
       p.first_step = start_step;
-      p.strain = new_strain;
+      p.strain = applied_strain;
       p.stress_ratio = m.mechanics.stress_ratio;
       p.p_tilde = m.mechanics.p_tilde;
       p.iterations_per_step =
@@ -321,16 +337,16 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
 
 template io::RunSummary run_scene<2>(const io::SceneSpec&, std::uint64_t, io::EventSink&,
                                      const io::ResumeState*, const ProgressCallback&,
-                                     const std::atomic<bool>*);
+                                     const std::atomic<bool>*, const io::Snapshot*);
 template io::RunSummary run_scene<3>(const io::SceneSpec&, std::uint64_t, io::EventSink&,
                                      const io::ResumeState*, const ProgressCallback&,
-                                     const std::atomic<bool>*);
+                                     const std::atomic<bool>*, const io::Snapshot*);
 
 io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::EventSink& sink,
                          const io::ResumeState* resume, const ProgressCallback& progress,
-                         const std::atomic<bool>* stop) {
-  if (spec.dimension == 2) return run_scene<2>(spec, seed, sink, resume, progress, stop);
-  if (spec.dimension == 3) return run_scene<3>(spec, seed, sink, resume, progress, stop);
+                         const std::atomic<bool>* stop, const io::Snapshot* initial) {
+  if (spec.dimension == 2) return run_scene<2>(spec, seed, sink, resume, progress, stop, initial);
+  if (spec.dimension == 3) return run_scene<3>(spec, seed, sink, resume, progress, stop, initial);
   throw std::invalid_argument("dimension must be 2 or 3");
 }
 

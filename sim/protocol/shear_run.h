@@ -54,17 +54,23 @@ using ProgressCallback = std::function<void(const Progress&)>;
 // relaxation that did not converge is reported in the summary and the run goes on. When
 // *stop becomes true (e.g. from a signal handler) the run checkpoints after the current step
 // and returns with summary.interrupted set, without on_finish.
+//
+// With `initial` (and no resume), the run starts from that configuration instead of a random
+// placement: no compression, but step 0 still relaxes it at the scene's pressure. Its diameters
+// and its strain (the Lees-Edwards offset) are kept; recorded strains count from 0.
 template <int D>
 io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::EventSink& sink,
                          const io::ResumeState* resume = nullptr,
                          const ProgressCallback& progress = {},
-                         const std::atomic<bool>* stop = nullptr);
+                         const std::atomic<bool>* stop = nullptr,
+                         const io::Snapshot* initial = nullptr);
 
 // Dispatches on spec.dimension (the one place dimension is chosen at run time).
 io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::EventSink& sink,
                          const io::ResumeState* resume = nullptr,
                          const ProgressCallback& progress = {},
-                         const std::atomic<bool>* stop = nullptr);
+                         const std::atomic<bool>* stop = nullptr,
+                         const io::Snapshot* initial = nullptr);
 
 // Length of io::ResumeState::extra (the predictor state) for a scene.
 std::size_t predictor_state_size(const io::SceneSpec& spec);

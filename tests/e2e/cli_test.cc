@@ -240,3 +240,37 @@ TEST_F(Cli, ExportThenInspectGivesTheSameNumbers) {
 }
 
 }  // namespace
+
+namespace {
+
+// simulate --from starts the shear from a given configuration: step 0 is that configuration
+// (already relaxed at the scene's pressure, so unchanged), its strain carries on, and the run's
+// identity includes the configuration.
+TEST_F(Cli, SimulateFromAGivenConfiguration) {
+  const std::string s = scene(kSmallScene);
+  ASSERT_EQ(run("simulate -q --scene " + s + " --out " + (dir_ / "a").string()).exit_code, 0);
+  const std::string prefix = (dir_ / "start").string();
+  ASSERT_EQ(run("export " + (dir_ / "a" / "d2-N32-p0.05-seed0001.h5").string() + " --out " +
+                prefix + " --format lammps")
+                .exit_code,
+            0);
+  const Result given = run("inspect " + prefix + ".data");
+  const Result from = run("simulate -q --scene " + s + " --from " + prefix + ".data --out " +
+                          (dir_ / "b").string() + " --set gamma_max=0.05");
+  ASSERT_EQ(from.exit_code, 0) << from.out;
+  const fs::path file = dir_ / "b" / "d2-N32-p0.05-seed0001.h5";
+  const Result first = run("inspect " + file.string() + " --step 0");
+  EXPECT_EQ(json_number(first.out, "stress_ratio"), json_number(given.out, "stress_ratio"));
+  EXPECT_EQ(json_number(first.out, "strain"), 0.3) << "the box strain carries on from the file";
+  const auto reader = sim::io::RunFileReader::open(file);
+  const auto gamma = reader.read("shear_strain");
+  EXPECT_EQ(gamma.front(), 0.0) << "recorded strain counts from the start of this run";
+  EXPECT_NEAR(gamma.back(), 0.05, 1e-15);
+  const auto plain = sim::io::RunFileReader::open(dir_ / "a" / "d2-N32-p0.05-seed0001.h5");
+  EXPECT_NE(reader.header().run_id, plain.header().run_id);
+  const Result other =
+      run("simulate -q --scene " + s + " --out " + (dir_ / "b").string() + " --set gamma_max=0.05");
+  EXPECT_EQ(other.exit_code, 2) << "without --from it is another run";
+}
+
+}  // namespace
