@@ -18,5 +18,6 @@ int simulate_command(const std::vector<std::string>& args);
 int inspect_command(const std::vector<std::string>& args);
 int export_command(const std::vector<std::string>& args);
 int study_command(const std::vector<std::string>& args);
+int report_command(const std::vector<std::string>& args);
 
 }  // namespace app

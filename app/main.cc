@@ -26,6 +26,7 @@ constexpr const char* kUsage =
     "  inspect    print the observables of a snapshot (run file, LAMMPS data, extended XYZ) as "
     "JSON\n"
     "  export     write a snapshot as extended XYZ and as a LAMMPS data file\n"
+    "  report     Markdown report with tables (CSV, LaTeX) and figures from tables and fit.json\n"
     "  study      run a study (sweep of scenes) locally, on Slurm or MPI, then analyse it\n"
 #ifdef YS_HAVE_PIPELINE
     "  analyze    slips, F(mu), gamma_ms and gamma_slip tables from stored runs\n"
@@ -51,6 +52,7 @@ int main(int argc, char** argv) {
     if (command == "inspect") return app::inspect_command(args);
     if (command == "export") return app::export_command(args);
     if (command == "study") return app::study_command(args);
+    if (command == "report") return app::report_command(args);
 #ifdef YS_HAVE_PIPELINE
     if (command == "analyze") return pipeline::run_analyze_command(argc - 1, argv + 1);
 #endif

@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <boost/program_options.hpp>
 #include <chrono>
 #include <cstdio>
@@ -19,7 +20,9 @@
 
 #include "app/command.h"
 #include "app/progress.h"
+#include "reports/report.h"
 #include "sim/io/run_file.h"
+#include "study/figure_data.h"
 #include "study/study_spec.h"
 #include "study/workspace.h"
 
@@ -238,37 +241,63 @@ bool mpi_rank(int& rank, int& size) {
   return false;
 }
 
+// Runs a stage's command in-process with a constructed argument list.
+template <typename Command>
+int call(Command command, std::vector<std::string> args) {
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  return command(static_cast<int>(argv.size()), argv.data());
+}
+
+// After the runs: tables (analyze), figure inputs, fit, report.
 int collect(const fs::path& study_file, const fs::path& dir, const study::StudySpec& spec,
-            bool quiet) {
-  int rc = 0;
+            const std::vector<study::ManifestEntry>& entries, bool quiet) {
+  const fs::path tables = dir / "tables";
 #ifdef YS_HAVE_PIPELINE
   {
-    std::vector<std::string> a = {"analyze", (dir / "runs").string(),
-                                  "--out",   (dir / "tables").string(),
+    std::vector<std::string> a = {"analyze", (dir / "runs").string(), "--out", tables.string(),
                                   "--study", study_file.string()};
     if (quiet) a.push_back("--quiet");
-    std::vector<char*> argv;
-    for (auto& s : a) argv.push_back(s.data());
-    rc = pipeline::run_analyze_command(static_cast<int>(argv.size()), argv.data());
-    if (rc != 0) return rc;
+    if (const int rc = call(pipeline::run_analyze_command, a); rc != 0) return rc;
   }
+#else
+  throw std::runtime_error("this build has no analysis stage (pipeline/)");
 #endif
+  study::write_figure_data(dir, entries, dir / "figdata");
 #ifdef YS_HAVE_FITS
   {
-    std::vector<std::string> a = {"fit",     (dir / "tables").string(),
-                                  "--out",   (dir / "fit").string(),
-                                  "--study", study_file.string()};
-    std::vector<char*> argv;
-    for (auto& s : a) argv.push_back(s.data());
-    rc = fits::run_fit_command(static_cast<int>(argv.size()), argv.data());
-    if (rc != 0) return rc;
+    std::vector<std::string> a = {"fit", tables.string(), "--out", (dir / "fit").string()};
+    if (quiet) a.push_back("--quiet");
+    // [fit] key = value in the study becomes --key value (underscores as dashes).
+    for (const auto& kv : spec.fit) {
+      const auto eq = kv.find('=');
+      std::string key = kv.substr(4, eq - 4);  // drop "fit."
+      std::replace(key.begin(), key.end(), '_', '-');
+      std::string value = kv.substr(eq + 1);
+      if (value.size() >= 2 && value.front() == '"' && value.back() == '"') {
+        value = value.substr(1, value.size() - 2);
+      }
+      if (value == "true") {
+        a.push_back("--" + key);
+      } else if (value != "false") {
+        a.push_back("--" + key);
+        a.push_back(value);
+      }
+    }
+    if (const int rc = call(fits::run_fit_command, a); rc != 0) return rc;
   }
 #endif
-  (void)study_file;
-  (void)spec;
-  (void)quiet;
-  std::printf("%s\n", dir.c_str());
-  return rc;
+  reports::ReportInputs in;
+  in.title = "yieldscale report: study " + spec.name;
+  in.tables = tables;
+  in.fit_json = dir / "fit" / "fit.json";
+  in.figure_data = dir / "figdata";
+  in.study_file = dir / "study.toml";
+  const auto report = reports::build_report(in, dir / "report");
+  for (const auto& w : report.warnings) std::fprintf(stderr, "note: %s\n", w.c_str());
+  std::fprintf(stderr, "report: %s\n", report.markdown.c_str());
+  std::printf("%s\n", report.markdown.c_str());
+  return 0;
 }
 
 }  // namespace
@@ -326,7 +355,7 @@ int study_command(const std::vector<std::string>& args) {
       return 1;
     }
     if (vm.count("no-analysis")) return 0;
-    return collect(study_file, dir, spec, quiet);
+    return collect(study_file, dir, spec, entries, quiet);
   }
   if (backend == "slurm") {
     return write_slurm(study_file, dir, spec, entries.size(), std::max(tasks, 1),
@@ -349,12 +378,12 @@ int study_command(const std::vector<std::string>& args) {
       std::this_thread::sleep_for(std::chrono::milliseconds(500));
     }
     if (vm.count("no-analysis")) return 0;
-    return collect(study_file, dir, spec, quiet);
+    return collect(study_file, dir, spec, entries, quiet);
   }
   const int n_jobs = jobs > 0 ? jobs : static_cast<int>(std::thread::hardware_concurrency());
   const int rc = run_local(dir, entries, std::max(n_jobs, 1), quiet);
   if (rc != 0 || vm.count("no-analysis")) return rc;
-  return collect(study_file, dir, spec, quiet);
+  return collect(study_file, dir, spec, entries, quiet);
 }
 
 }  // namespace app

@@ -5,7 +5,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config clang-format
   libeigen3-dev libhdf5-dev hdf5-tools libceres-dev libboost-program-options-dev
-  libgtest-dev libgmock-dev libbenchmark-dev libtomlplusplus-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libtomlplusplus-dev nlohmann-json3-dev
   python3 python3-matplotlib python3-h5py
 )
 missing=()
