@@ -4,7 +4,7 @@ BUILD_TYPE ?= Release
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: deps configure build demo test bench format format-check clean
+.PHONY: deps configure build app demo test bench format format-check clean
 
 deps:
 	@scripts/install-deps.sh
@@ -16,7 +16,10 @@ configure: deps
 build: configure
 	@cmake --build $(BUILD) -j $(JOBS)
 
-demo: build
+app: configure
+	@cmake --build $(BUILD) -j $(JOBS) --target yieldscale
+
+demo: app
 	@scripts/demo.sh $(BUILD)
 
 test: build
