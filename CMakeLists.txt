@@ -83,7 +83,8 @@ target_link_libraries(ys_study PUBLIC ys_sim PRIVATE tomlplusplus::tomlplusplus)
 
 file(GLOB_RECURSE app_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/app/*.cc)
 add_executable(yieldscale ${app_srcs})
-target_link_libraries(yieldscale PRIVATE ys_study ys_reports ys_sim Boost::program_options ys_options)
+target_link_libraries(yieldscale PRIVATE ys_study ys_reports ys_sim Boost::program_options
+                                         nlohmann_json::nlohmann_json ys_options)
 if(TARGET ys_pipeline)
   target_link_libraries(yieldscale PRIVATE ys_pipeline)
   if(EXISTS ${CMAKE_SOURCE_DIR}/pipeline/cli.h)

@@ -2,9 +2,9 @@
 #include <boost/program_options.hpp>
 #include <cstdio>
 #include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "app/command.h"
-#include "app/json.h"
 #include "app/snapshot_source.h"
 #include "sim/io/convert.h"
 #include "sim/io/extxyz.h"
@@ -59,39 +59,34 @@ std::string describe_json(const LoadedSnapshot& loaded, const std::string& sourc
   const auto& s = loaded.snapshot;
   const auto c = sim::io::to_configuration<D>(s);
   const auto d = sim::describe(c, loaded.stiffness, loaded.min_overlap);
-  Json j;
-  j.begin_object();
-  j.field("source", source);
-  j.field("format", loaded.format);
-  j.field("N", static_cast<long long>(s.size()));
-  j.field("d", D);
-  j.field("step", static_cast<long long>(s.step));
-  j.field("strain", c.box.strain());
-  j.begin_array("box");
-  for (int a = 0; a < D; ++a) j.value(c.box.length(a));
-  j.end_array();
-  j.field("offset", c.box.offset());
-  j.field("stiffness", loaded.stiffness);
-  j.field("energy", d.energy);
-  j.begin_array("stress_tensor");
+  nlohmann::ordered_json j;
+  j["source"] = source;
+  j["format"] = loaded.format;
+  j["N"] = s.size();
+  j["d"] = D;
+  j["step"] = s.step;
+  j["strain"] = c.box.strain();
+  j["box"] = std::vector<double>(c.box.lengths().data(), c.box.lengths().data() + D);
+  j["offset"] = c.box.offset();
+  j["stiffness"] = loaded.stiffness;
+  j["energy"] = d.energy;
+  auto& tensor = j["stress_tensor"] = nlohmann::ordered_json::array();
   for (int a = 0; a < D; ++a) {
-    j.begin_array();
-    for (int b = 0; b < D; ++b) j.value(d.stress(a, b));
-    j.end_array();
+    std::vector<double> row;
+    for (int b = 0; b < D; ++b) row.push_back(d.stress(a, b));
+    tensor.push_back(row);
   }
-  j.end_array();
-  j.field("pressure", d.pressure);
-  j.field("p_tilde", d.p_tilde);
-  j.field("stress_ratio", d.stress_ratio);
-  j.field("packing_fraction", d.packing_fraction);
-  j.field("max_force", d.max_force);
-  j.field("touching_pairs", d.touching);
-  j.field("contacts", d.contacts);
-  j.field("Z", d.contact_number);
-  j.field("Z_iso", d.isostatic_contact_number);
-  j.field("N_r", d.rattlers);
-  j.end_object();
-  return j.str();
+  j["pressure"] = d.pressure;
+  j["p_tilde"] = d.p_tilde;
+  j["stress_ratio"] = d.stress_ratio;
+  j["packing_fraction"] = d.packing_fraction;
+  j["max_force"] = d.max_force;
+  j["touching_pairs"] = d.touching;
+  j["contacts"] = d.contacts;
+  j["Z"] = d.contact_number;
+  j["Z_iso"] = d.isostatic_contact_number;
+  j["N_r"] = d.rattlers;
+  return j.dump(2) + "\n";
 }
 
 }  // namespace

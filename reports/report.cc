@@ -10,6 +10,7 @@
 #include <set>
 #include <sstream>
 
+#include "common/text_hash.h"
 #include "reports/fit_summary.h"
 #include "yieldscale/version.h"
 
@@ -25,20 +26,6 @@ std::string read_text(const fs::path& p) {
   std::ostringstream s;
   s << in.rdbuf();
   return s.str();
-}
-
-std::string text_hash(std::string_view text) {
-  std::uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : text) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  h ^= h >> 33;
-  h *= 0xff51afd7ed558ccdull;
-  h ^= h >> 33;
-  char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
-  return buf;
 }
 
 std::string fmt(double v, int digits = 4) {
@@ -171,7 +158,7 @@ ReportResult build_report(const ReportInputs& in, const fs::path& out) {
      << yieldscale::kGitRevision << "\n";
   if (!in.study_file.empty() && fs::exists(in.study_file)) {
     md << "- study file: `" << in.study_file.string() << "` (hash "
-       << text_hash(read_text(in.study_file)) << ")\n";
+       << common::text_hash(read_text(in.study_file)) << ")\n";
   }
   md << "- tables: `" << in.tables.string() << "` (analysed by "
      << tables.value("/program/version"_json_pointer, std::string("?")) << ", commit "

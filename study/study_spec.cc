@@ -59,20 +59,6 @@ std::string shortest(double v) {
 
 }  // namespace
 
-std::string text_hash(std::string_view text) {
-  std::uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : text) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  h ^= h >> 33;
-  h *= 0xff51afd7ed558ccdull;
-  h ^= h >> 33;
-  char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
-  return buf;
-}
-
 std::string run_relative_path(const sim::io::SceneSpec& scene, std::uint64_t seed) {
   char buf[160];
   std::snprintf(buf, sizeof buf, "runs/d%d/p%s/N%d/seed%04llu.h5", scene.dimension,

@@ -57,7 +57,4 @@ StudySpec parse_study(std::string_view text, std::string_view source_name);
 // "d2/p0.05/N128/seed0007.h5" under runs/.
 std::string run_relative_path(const sim::io::SceneSpec& scene, std::uint64_t seed);
 
-// A short stable hash (16 hex digits) of a text, for provenance.
-std::string text_hash(std::string_view text);
-
 }  // namespace study
