@@ -118,10 +118,13 @@ struct PaperValues {
   double mu_c, nu_slip, beta_over_nu, nu_ms, beta_ms_over_nu_ms;
 };
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Figs. 3 and 5 give fits at p~ = 0.05; the text gives nu_slip 1.1 +- 0.1 (2D), 0.8 +- 0.03
+// (3D), beta_slip/nu_slip -1 +- 0.1 (2D), -1.3 +- 0.1 (3D) and nu_ms about 1.8 at every p~.
 const PaperValues kPaper[] = {
     {2, 0.05, 0.061, 1.09, -1.05, 1.8, 0.25},
-    {2, kNaN, kNaN, 1.1, kNaN, 1.8, kNaN},
-    {3, kNaN, kNaN, 0.8, kNaN, kNaN, kNaN},
+    {3, 0.05, 0.074, 0.832, -1.37, kNaN, kNaN},
+    {2, kNaN, kNaN, 1.1, -1.0, 1.8, kNaN},
+    {3, kNaN, kNaN, 0.8, -1.3, kNaN, kNaN},
 };
 
 const PaperValues* paper_for(int d, double p) {
@@ -245,8 +248,10 @@ ReportResult build_report(const ReportInputs& in, const fs::path& out) {
   emit(params, out, "critical_parameters", "Critical parameters per (d, p~)");
   if (!paper.rows.empty()) {
     md << "### Beside the paper\n\nThompson & Clark (2019): 2D p~ = 0.05: mu_c = 0.061, "
-          "nu_slip = 1.09, beta_slip/nu_slip = -1.05, nu_ms = 1.8, beta_ms/nu_ms = 0.25; "
-          "nu_slip about 1.1 in 2D and 0.8 in 3D at every p~.\n\n"
+          "nu_slip = 1.09, beta_slip/nu_slip = -1.05, nu_ms = 1.8, beta_ms/nu_ms = 0.25; 3D "
+          "p~ = 0.05: mu_c = 0.074, nu_slip = 0.832, beta_slip/nu_slip = -1.37; at every p~ "
+          "nu_slip = 1.1 +- 0.1 (2D), 0.8 +- 0.03 (3D), beta_slip/nu_slip = -1 +- 0.1 (2D), "
+          "-1.3 +- 0.1 (3D), nu_ms about 1.8.\n\n"
        << markdown(paper) << "\n";
     emit(paper, out, "paper_comparison", "This work beside the paper");
   }
