@@ -53,9 +53,14 @@ class GammaSlipAccumulator {
 
   double gamma_cut_;
   bool count_adjacent_;
-  std::vector<Segment> stack_;  // top = back() = the segment starting at grid point 0
   std::vector<std::int64_t> count_difference_;  // [grid points + 1]
   std::vector<double> sum_difference_;          // [grid points + 1]
+  // Segments [0, depth_); the top, stack_[depth_ - 1], starts at grid point 0.
+  std::vector<Segment> stack_;  // [grid points + 1]
+  std::size_t depth_ = 0;
+  // Range additions starting at grid point 0, kept out of the arrays (see accumulate()).
+  std::int64_t count_at_zero_ = 0;
+  double sum_at_zero_ = 0.0;
 };
 
 }  // namespace pipeline

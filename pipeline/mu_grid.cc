@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -13,8 +14,11 @@ namespace {
 
 // A range's last point may fall short of max by this fraction of a step (rounding of max/step).
 constexpr double kRangeEndTolerance = 1e-9;
-// A list counts as uniform when every spacing is within this fraction of the mean spacing.
-constexpr double kUniformTolerance = 1e-6;
+// A list counts as uniform (level() in O(1)) when every value is within this fraction of a step
+// of its place on the uniform lattice; level() relies on it being at most a quarter.
+constexpr double kUniformTolerance = 1e-3;
+// ... and a lattice grid (level() without lookups away from ties) when within this fraction.
+constexpr double kLatticeTolerance = 1e-9;
 
 // The double nearest the 12-significant-digit decimal of x: grid points print as typed.
 double round_decimal(double x) {
@@ -29,18 +33,29 @@ MuGrid::MuGrid() : MuGrid(range(0.0, 0.2, 0.001)) {}
 
 MuGrid::MuGrid(std::vector<double> values) : values_(std::move(values)) {
   const std::size_t n = values_.size();
+  size_ = static_cast<std::int32_t>(n);
   size_as_double_ = static_cast<double>(n);
+  padded_.reserve(n + 2);
+  padded_.push_back(-std::numeric_limits<double>::infinity());
+  padded_.insert(padded_.end(), values_.begin(), values_.end());
+  padded_.push_back(std::numeric_limits<double>::infinity());
   if (n == 1) {
     uniform_ = true;
+    lattice_ = false;
     origin_ = values_[0];
     inverse_step_ = 1.0;
     return;
   }
   const double step = (values_.back() - values_.front()) / static_cast<double>(n - 1);
   uniform_ = step > 0.0;
-  for (std::size_t j = 1; j < n && uniform_; ++j) {
-    uniform_ = std::abs((values_[j] - values_[j - 1]) - step) <= kUniformTolerance * step;
+  lattice_ = uniform_;
+  for (std::size_t j = 0; j < n && uniform_; ++j) {
+    const double deviation =
+        std::abs(values_[j] - (values_.front() + static_cast<double>(j) * step));
+    uniform_ = deviation <= kUniformTolerance * step;
+    lattice_ = lattice_ && deviation <= kLatticeTolerance * step;
   }
+  lattice_ = lattice_ && uniform_;
   if (uniform_) {
     origin_ = values_.front();
     inverse_step_ = 1.0 / step;

@@ -44,20 +44,14 @@ class MuGrid {
   std::int32_t level(double x) const {
     if (!uniform_) return level_by_search(x);
     const double t = (x - origin_) * inverse_step_;
-    std::int32_t k;
-    if (!(t >= 0.0)) {
-      k = 0;
-    } else if (t >= size_as_double_) {
-      k = static_cast<std::int32_t>(values_.size());
-    } else {
-      k = static_cast<std::int32_t>(t) + 1;
-    }
-    // The guess is off by at most one where rounding of the stored values matters.
-    while (k > 0 && x < values_[static_cast<std::size_t>(k - 1)]) --k;
-    while (static_cast<std::size_t>(k) < values_.size() &&
-           x >= values_[static_cast<std::size_t>(k)])
-      ++k;
-    return k;
+    if (!(t >= 0.0)) return corrected(x, 0);
+    if (t >= size_as_double_) return corrected(x, size_);
+    const auto whole = static_cast<std::int32_t>(t);
+    const double fraction = t - static_cast<double>(whole);
+    // On a lattice grid, x more than kLatticeSlack steps from every lattice point is exactly
+    // past `whole + 1` grid values: no table lookup. Near a grid value (ties) the lookups decide.
+    if (lattice_ && fraction > kLatticeSlack && fraction < 1.0 - kLatticeSlack) return whole + 1;
+    return corrected(x, whole + 1);
   }
 
   // out[i] = level(x[i]); out.size() must equal x.size().
@@ -66,11 +60,27 @@ class MuGrid {
   bool operator==(const MuGrid& other) const { return values_ == other.values_; }
 
  private:
+  // How far from a lattice point (in steps) the arithmetic guess alone is trusted: far above
+  // the rounding of the guess and of the stored values (1e-9 steps), far below a step.
+  static constexpr double kLatticeSlack = 1e-6;
+
   explicit MuGrid(std::vector<double> values);
   std::int32_t level_by_search(double x) const;
+  // The exact level from a guess k that is off by at most one (every value lies within a
+  // quarter step of its lattice point): one branchless correction each way. padded_[k] is
+  // value k - 1, padded_[0] = -inf.
+  std::int32_t corrected(double x, std::int32_t k) const {
+    k -= static_cast<std::int32_t>(x < padded_[static_cast<std::size_t>(k)]);
+    k += static_cast<std::int32_t>(k < size_) &
+         static_cast<std::int32_t>(x >= padded_[static_cast<std::size_t>(k) + 1]);
+    return k;
+  }
 
   std::vector<double> values_;
+  std::vector<double> padded_;  // -inf, values..., +inf
+  std::int32_t size_ = 0;
   bool uniform_ = false;
+  bool lattice_ = false;  // uniform, every value within 1e-9 steps of its lattice point
   double origin_ = 0.0;
   double inverse_step_ = 0.0;
   double size_as_double_ = 0.0;

@@ -18,6 +18,7 @@ std::size_t SlipHistogramSpec::bins() const {
 }
 
 double SlipHistogramSpec::edge(std::size_t b) const {
+  if (b >= bins()) return max;  // the last bin ends at max exactly, even off a decade
   return min * std::pow(10.0, static_cast<double>(b) / bins_per_decade);
 }
 
@@ -36,6 +37,7 @@ SlipDetector::SlipDetector(double threshold, double gamma_cut, SlipHistogramSpec
                            std::vector<Slip>* events)
     : threshold_(threshold), gamma_cut_(gamma_cut), spec_(histogram), events_(events) {
   statistics_.histogram.assign(spec_.bins(), 0);
+  for (std::size_t b = 0; b <= spec_.bins(); ++b) edges_.push_back(spec_.edge(b));
 }
 
 void SlipDetector::record(const Slip& slip, bool in_regime) {
@@ -52,13 +54,15 @@ void SlipDetector::record(const Slip& slip, bool in_regime) {
     ++s.n_contacts;
     s.sum_contacts_changed += slip.contacts_changed;
   }
-  const std::int64_t b = spec_.bin(slip.stress_drop);
-  if (b < 0) {
+  // edges_ holds the bins' lower edges and the upper edge of the last; the bin of a drop is the
+  // number of lower edges <= drop, less one (the same answer as spec_.bin(), without logarithms).
+  const auto above = std::upper_bound(edges_.begin(), edges_.end(), slip.stress_drop);
+  if (above == edges_.begin()) {
     ++s.below_histogram;
-  } else if (b >= static_cast<std::int64_t>(s.histogram.size())) {
+  } else if (above == edges_.end()) {
     ++s.above_histogram;
   } else {
-    ++s.histogram[static_cast<std::size_t>(b)];
+    ++s.histogram[static_cast<std::size_t>(above - edges_.begin() - 1)];
   }
 }
 
@@ -83,27 +87,29 @@ void SlipDetector::accumulate(const StateBlock& block) {
       }
     }
   }
-  // Locals, so that the fast path keeps them in registers across the rare calls to record().
-  const double* mu_data = block.mu.data();
+  // Pass 1 finds the drops, reading mu only; pass 2 reads the other columns at the drops, with
+  // independent loads (slips are sparse: fetching their rows one by one inside pass 1 would
+  // stall it on every slip).
+  const double* mu = block.mu.data();
   const double threshold = threshold_;
+  drops_.clear();
   double previous_mu = previous_mu_;
   for (; i < n; ++i) {
-    const double mu = mu_data[i];
-    if (previous_mu - mu > threshold) [[unlikely]] {
-      // Rare next to the states: the bookkeeping of a slip stays out of the loop's fast path.
-      const double previous_gamma = i > 0 ? block.gamma[i - 1] : previous_gamma_;
-      Slip slip;
-      slip.state = block.first + static_cast<std::int64_t>(i);
-      slip.gamma = block.gamma[i];
-      slip.stress_drop = previous_mu - mu;
-      if (has_energy) {
-        const double previous_energy = i > 0 ? block.energy[i - 1] : previous_energy_;
-        slip.energy_drop = previous_energy - block.energy[i];
-      }
-      if (has_contacts) slip.contacts_changed = block.contacts_changed[i];
-      record(slip, previous_gamma > gamma_cut_);
+    if (previous_mu - mu[i] > threshold) drops_.push_back(static_cast<std::uint32_t>(i));
+    previous_mu = mu[i];
+  }
+  for (const std::uint32_t d : drops_) {
+    const bool at_start = d == 0;
+    Slip slip;
+    slip.state = block.first + static_cast<std::int64_t>(d);
+    slip.gamma = block.gamma[d];
+    slip.stress_drop = (at_start ? previous_mu_ : mu[d - 1]) - mu[d];
+    if (has_energy) {
+      slip.energy_drop = (at_start ? previous_energy_ : block.energy[d - 1]) - block.energy[d];
     }
-    previous_mu = mu;
+    if (has_contacts) slip.contacts_changed = block.contacts_changed[d];
+    const double gamma_before = at_start ? previous_gamma_ : block.gamma[d - 1];
+    record(slip, gamma_before > gamma_cut_);
   }
   previous_mu_ = previous_mu;
   previous_gamma_ = block.gamma[n - 1];

@@ -32,7 +32,7 @@ struct SlipHistogramSpec {
   int bins_per_decade = 10;
 
   std::size_t bins() const;
-  // Lower edge of bin b (upper edge of bin b - 1).
+  // Lower edge of bin b (upper edge of bin b - 1); edge(bins()) = max.
   double edge(std::size_t b) const;
   // Bin of `drop`, or -1 below min, bins() at or above max.
   std::int64_t bin(double drop) const;
@@ -80,6 +80,8 @@ class SlipDetector {
   SlipHistogramSpec spec_;
   std::vector<Slip>* events_;
 
+  std::vector<double> edges_;         // [bins + 1]
+  std::vector<std::uint32_t> drops_;  // the current block's slips, reused
   SlipStatistics statistics_;
   bool has_previous_ = false;
   double previous_gamma_ = 0.0;
