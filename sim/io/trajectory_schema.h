@@ -15,6 +15,8 @@
 //   /particles/all/position/{step,value}   value float64 [S][N][d]
 //   /particles/all/box/edges/{step,value}  value float64 [S][d][d]: rows are the cell vectors,
 //                                 the second row carries the Lees-Edwards offset in x
+//   /particles/all/box/shear_strain/{step,value}  value float64 [S]: gamma of each snapshot
+//                                 (unwrapped; the offset in edges is wrapped)
 //   /particles/all/diameter       float64 [N] (fixed during a run; lengths are scaled via the box)
 //   /particles/all/species        int32 [N] (0 small, 1 large)
 //   /checkpoint/slot0, /slot1     exact-resume state, see sim/io/run_file.h
@@ -41,6 +43,18 @@ inline constexpr std::string_view kAttrRunId = "run_id";
 inline constexpr std::string_view kAttrSeed = "seed";
 inline constexpr std::string_view kAttrScene = "scene";
 inline constexpr std::string_view kAttrComplete = "complete";
+
+// Time series (H5MD "time-dependent data elements") are groups holding these two datasets.
+inline constexpr std::string_view kStep = "step";    // int64 [T]
+inline constexpr std::string_view kValue = "value";  // [T][...]
+
+// Particle data and snapshot series.
+inline constexpr std::string_view kDiameter = "/particles/all/diameter";
+inline constexpr std::string_view kSpecies = "/particles/all/species";
+inline constexpr std::string_view kBox = "/particles/all/box";  // attrs dimension, boundary
+inline constexpr std::string_view kPosition = "/particles/all/position";
+inline constexpr std::string_view kBoxEdges = "/particles/all/box/edges";
+inline constexpr std::string_view kBoxShearStrain = "/particles/all/box/shear_strain";
 
 // Observable series. Each lives in /observables/<name>/{step,value}.
 inline constexpr std::string_view kShearStrain = "shear_strain";          // float64
