@@ -193,4 +193,55 @@ std::vector<std::int32_t> Dataset::read_int32(std::size_t start, std::size_t cou
   return values;
 }
 
+std::optional<ChunkLayout> Dataset::chunk_layout() const {
+  const Handle plist =
+      make_handle(H5Dget_create_plist(id()), Kind::kPropertyList, "H5Dget_create_plist", where());
+  const H5D_layout_t layout = H5Pget_layout(plist.get());
+  check(layout, "H5Pget_layout", where());
+  if (layout != H5D_CHUNKED) return std::nullopt;
+  ChunkLayout result;
+  const int rank = H5Pget_chunk(plist.get(), 0, nullptr);
+  check(rank, "H5Pget_chunk", where());
+  std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
+  check(H5Pget_chunk(plist.get(), rank, dims.data()), "H5Pget_chunk", where());
+  result.chunk_shape.assign(dims.begin(), dims.end());
+  const int n_filters = H5Pget_nfilters(plist.get());
+  check(n_filters, "H5Pget_nfilters", where());
+  for (int i = 0; i < n_filters; ++i) {
+    unsigned flags = 0;
+    std::size_t n_values = 0;
+    unsigned config = 0;
+    const H5Z_filter_t filter = H5Pget_filter2(plist.get(), static_cast<unsigned>(i), &flags,
+                                               &n_values, nullptr, 0, nullptr, &config);
+    check(filter, "H5Pget_filter2", where());
+    result.filters.push_back(static_cast<int>(filter));
+  }
+  const Handle type = make_handle(H5Dget_type(id()), Kind::kDatatype, "H5Dget_type", where());
+  result.element_size = H5Tget_size(type.get());
+  result.little_endian = H5Tget_order(type.get()) == H5T_ORDER_LE;
+  return result;
+}
+
+std::vector<unsigned char> Dataset::read_chunk(std::size_t first_row,
+                                               std::uint32_t* filter_mask) const {
+  const std::vector<std::size_t> dims = shape();
+  if (dims.empty() || first_row >= dims.front()) {
+    throw Error("Dataset::read_chunk", where(),
+                "row " + std::to_string(first_row) + " out of range for shape " + shape_text(dims));
+  }
+  std::vector<hsize_t> offset(dims.size(), 0);
+  offset.front() = first_row;
+  hsize_t size = 0;
+  check(H5Dget_chunk_storage_size(id(), offset.data(), &size), "H5Dget_chunk_storage_size",
+        where());
+  std::vector<unsigned char> bytes(size);
+  std::uint32_t mask = 0;
+  if (size > 0) {
+    check(H5Dread_chunk(id(), H5P_DEFAULT, offset.data(), &mask, bytes.data()), "H5Dread_chunk",
+          where());
+  }
+  if (filter_mask != nullptr) *filter_mask = mask;
+  return bytes;
+}
+
 }  // namespace h5

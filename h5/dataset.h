@@ -14,6 +14,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -23,6 +24,16 @@ namespace h5 {
 
 // Stored number types (little-endian IEEE double, two's-complement integers).
 enum class Type { kFloat64, kInt64, kInt32 };
+
+// How a chunked dataset is stored: its chunk shape, the filter pipeline in the order the writer
+// applies it (HDF5 filter ids: H5Z_FILTER_DEFLATE = 1, H5Z_FILTER_SHUFFLE = 2, ...) and the
+// stored number's size and byte order.
+struct ChunkLayout {
+  std::vector<std::size_t> chunk_shape;
+  std::vector<int> filters;
+  std::size_t element_size = 0;  // bytes
+  bool little_endian = true;
+};
 
 class Dataset : public Object {
  public:
@@ -62,6 +73,16 @@ class Dataset : public Object {
   std::vector<std::int64_t> read_int64(std::size_t start, std::size_t count) const;
   std::vector<std::int32_t> read_int32() const;
   std::vector<std::int32_t> read_int32(std::size_t start, std::size_t count) const;
+
+  // Chunked storage, for readers that decode chunks themselves (HDF5 runs filters inside its
+  // calls, one thread at a time; a chunk's stored bytes can be decoded on any thread).
+  // The layout, or std::nullopt for contiguous or compact storage.
+  std::optional<ChunkLayout> chunk_layout() const;
+  // The stored, still filtered bytes of the chunk whose first row is `first_row` (a multiple of
+  // chunk_shape[0], below rows()). *filter_mask receives the chunk's filter mask: bit i set means
+  // filter i was not applied to this chunk. A chunk never written returns no bytes (it reads as
+  // fill values).
+  std::vector<unsigned char> read_chunk(std::size_t first_row, std::uint32_t* filter_mask) const;
 
  private:
   void append_raw(hid_t memory_type, const void* data, std::size_t n);
