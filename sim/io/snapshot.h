@@ -12,13 +12,13 @@ namespace sim::io {
 
 struct Snapshot {
   int dimension = 2;
-  std::int64_t step = 0;              // strain step index (0 = prepared state)
-  double strain = 0.0;                // accumulated shear strain gamma (not wrapped)
-  std::vector<double> box_lengths;    // L_x, L_y[, L_z]
-  double offset = 0.0;                // Lees-Edwards x shift of the image across y,
-                                      // gamma L_y wrapped into [-L_x/2, L_x/2)
-  std::vector<double> position;       // N * dimension, row-major (particle-major)
-  std::vector<double> diameter;       // N
+  std::int64_t step = 0;            // strain step index (0 = prepared state)
+  double strain = 0.0;              // accumulated shear strain gamma (not wrapped)
+  std::vector<double> box_lengths;  // L_x, L_y[, L_z]
+  double offset = 0.0;              // Lees-Edwards x shift of the image across y,
+                                    // gamma L_y wrapped into [-L_x/2, L_x/2)
+  std::vector<double> position;     // N * dimension, row-major (particle-major)
+  std::vector<double> diameter;     // N
 
   std::size_t size() const { return diameter.size(); }
 };

@@ -57,25 +57,26 @@ inline constexpr std::string_view kBoxEdges = "/particles/all/box/edges";
 inline constexpr std::string_view kBoxShearStrain = "/particles/all/box/shear_strain";
 
 // Observable series. Each lives in /observables/<name>/{step,value}.
-inline constexpr std::string_view kShearStrain = "shear_strain";          // float64
-inline constexpr std::string_view kStressTensor = "stress_tensor";        // float64 [d][d]
-inline constexpr std::string_view kPressure = "pressure";                 // float64
-inline constexpr std::string_view kPressureTilde = "p_tilde";             // float64
-inline constexpr std::string_view kStressRatio = "stress_ratio";          // float64, mu
-inline constexpr std::string_view kPotentialEnergy = "potential_energy";  // float64
-inline constexpr std::string_view kPackingFraction = "packing_fraction";  // float64
-inline constexpr std::string_view kRelaxIterations = "relax_iterations";  // int64
+inline constexpr std::string_view kShearStrain = "shear_strain";            // float64
+inline constexpr std::string_view kStressTensor = "stress_tensor";          // float64 [d][d]
+inline constexpr std::string_view kPressure = "pressure";                   // float64
+inline constexpr std::string_view kPressureTilde = "p_tilde";               // float64
+inline constexpr std::string_view kStressRatio = "stress_ratio";            // float64, mu
+inline constexpr std::string_view kPotentialEnergy = "potential_energy";    // float64
+inline constexpr std::string_view kPackingFraction = "packing_fraction";    // float64
+inline constexpr std::string_view kRelaxIterations = "relax_iterations";    // int64
 inline constexpr std::string_view kForceEvaluations = "force_evaluations";  // int64
-inline constexpr std::string_view kMaxForce = "max_force";                // float64
-inline constexpr std::string_view kContactNumber = "contact_number";      // float64, Z
+inline constexpr std::string_view kMaxForce = "max_force";                  // float64
+inline constexpr std::string_view kContactNumber = "contact_number";        // float64, Z
 inline constexpr std::string_view kIsostaticContactNumber = "isostatic_contact_number";  // Z_iso
-inline constexpr std::string_view kRattlers = "rattlers";                 // int64, N_r
-inline constexpr std::string_view kContactsMade = "contacts_made";        // int64
-inline constexpr std::string_view kContactsBroken = "contacts_broken";    // int64
+inline constexpr std::string_view kRattlers = "rattlers";               // int64, N_r
+inline constexpr std::string_view kContactsMade = "contacts_made";      // int64
+inline constexpr std::string_view kContactsBroken = "contacts_broken";  // int64
 
 inline constexpr std::array<std::string_view, 15> kAllObservables = {
-    kShearStrain,     kStressTensor,     kPressure,       kPressureTilde, kStressRatio,
-    kPotentialEnergy, kPackingFraction,  kRelaxIterations, kForceEvaluations, kMaxForce,
-    kContactNumber,   kIsostaticContactNumber, kRattlers,  kContactsMade,  kContactsBroken};
+    kShearStrain,      kStressTensor,    kPressure,        kPressureTilde,
+    kStressRatio,      kPotentialEnergy, kPackingFraction, kRelaxIterations,
+    kForceEvaluations, kMaxForce,        kContactNumber,   kIsostaticContactNumber,
+    kRattlers,         kContactsMade,    kContactsBroken};
 
 }  // namespace schema

@@ -298,7 +298,8 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
       sys.list.build(sys.config);
     }
     const bool stopping = stop != nullptr && stop->load();
-    if (step % spec.output.flush_every == 0 || step == n_steps || stopping) {
+    // Rows 0..step are in the file: checkpoint when they fill whole chunks of flush_every.
+    if ((step + 1) % spec.output.flush_every == 0 || step == n_steps || stopping) {
       sink.on_checkpoint(resume_state(sys.config, step, predictor));
     }
     if (stopping && step < n_steps) {

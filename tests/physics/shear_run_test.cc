@@ -202,9 +202,11 @@ TEST_P(Resume, ContinuesBitForBit) {
   const io::SceneSpec spec = make_scene(o);
   io::MemorySink full;
   run_scene(spec, spec.seed, full);
-  // Checkpoints at 0 (the prepared state), every 50 steps and the end.
+  // Checkpoints at 0 (the prepared state), whenever rows 0..step fill whole chunks of 50
+  // (step = 49, 99, ...) and at the end.
   const std::int64_t n_steps = spec.n_steps();
-  ASSERT_EQ(full.checkpoints.size(), static_cast<std::size_t>(n_steps / 50 + 1));
+  ASSERT_EQ(full.checkpoints.size(),
+            static_cast<std::size_t>(1 + (n_steps + 1) / 50 + ((n_steps + 1) % 50 != 0)));
   const io::ResumeState* checkpoint = nullptr;
   for (const auto& c : full.checkpoints) {
     if (c.step == rc.resume_step) checkpoint = &c;
@@ -231,13 +233,13 @@ TEST_P(Resume, ContinuesBitForBit) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Shear, Resume,
-                         ::testing::Values(ResumeCase{2, true, 0.3, 150},
-                                           ResumeCase{2, false, 0.3, 150},
+                         ::testing::Values(ResumeCase{2, true, 0.3, 149},
+                                           ResumeCase{2, false, 0.3, 149},
                                            ResumeCase{2, true, 0.3, 0},
-                                           ResumeCase{3, true, 0.3, 100},
-                                           ResumeCase{3, false, 0.3, 200},
+                                           ResumeCase{3, true, 0.3, 99},
+                                           ResumeCase{3, false, 0.3, 199},
                                            // Across the rewrap at step kWrapInterval = 1000.
-                                           ResumeCase{2, true, 1.1, 950}),
+                                           ResumeCase{2, true, 1.1, 949}),
                          [](const auto& tp) {
                            return std::to_string(tp.param.dimension) + "d_" +
                                   (tp.param.extrapolate ? "extrapolate" : "plain") + "_from_" +
