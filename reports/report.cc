@@ -245,6 +245,16 @@ ReportResult build_report(const ReportInputs& in, const fs::path& out) {
         "allows it (see fit.json for the method of each), statuses as the fitter reports them "
         "(a fit that is not `converged` is shown, never trusted).\n\n"
      << markdown(params) << "\n";
+  for (const auto& g : groups) {
+    if (g.refused) {
+      md << "- d = " << g.d << ", p~ = " << fmt(g.p_tilde) << ": the fitter refused: " << g.refusal
+         << "\n";
+    } else if (!g.headline()) {
+      md << "- d = " << g.d << ", p~ = " << fmt(g.p_tilde)
+         << ": no fit converged (see the N_min comparison for each fit's status and reason)\n";
+    }
+  }
+  md << "\n";
   emit(params, out, "critical_parameters", "Critical parameters per (d, p~)");
   if (!paper.rows.empty()) {
     md << "### Beside the paper\n\nThompson & Clark (2019): 2D p~ = 0.05: mu_c = 0.061, "

@@ -59,6 +59,7 @@ mu_max = 0.15
 mu_step = 0.005
 [fit]
 bootstrap = 20
+min_runs = 4
 )";
 
 TEST(StudyReport, TinyStudyGivesACompleteReportWithoutNaN) {
