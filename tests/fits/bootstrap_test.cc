@@ -1,0 +1,191 @@
+#include "fits/bootstrap.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "tests/fits/fit_test_support.h"
+
+namespace fits {
+namespace {
+
+using testing::fit_with_bootstrap;
+using testing::make_group;
+using testing::small_spec;
+using testing::spec_of;
+using testing::truth_of;
+
+// Coverage: over R noise realisations with known truth, the fraction of fits whose
+// value +- error contains the truth should be about 68%. Measured with 200 realisations of
+// the F fit: 62% (mu_c), 68% (nu): the percentile bootstrap is 4-8% narrower than the true
+// spread, and noise in each error estimate lowers coverage a little more. With R = 100 the
+// binomial sd is 4.7%, so [0.52, 0.80] is a 2.5-sigma band around 0.64: it fails for
+// errors off by about 25% either way, not for noise.
+constexpr int kRealisations = 100;
+constexpr int kResamples = 40;
+constexpr double kCoverageLow = 0.52;
+constexpr double kCoverageHigh = 0.80;
+
+SyntheticSpec coverage_spec() {
+  SyntheticSpec spec = small_spec();
+  spec.sizes = {32, 64, 128, 256};
+  spec.runs_per_size = 40;
+  spec.states_per_run = 400;
+  return spec;
+}
+
+struct Coverage {
+  std::array<int, kNumParameters> inside{};
+  std::array<int, kNumParameters> count{};
+  int converged = 0;
+  double fraction(Parameter p) const {
+    const std::size_t i = static_cast<std::size_t>(index_of(p));
+    return count[i] > 0 ? static_cast<double>(inside[i]) / count[i] : 0.0;
+  }
+  void add(const FitResult& r, const ScalingTruth& truth) {
+    if (r.status != FitStatus::kConverged) return;
+    ++converged;
+    for (const Parameter p : kAllParameters) {
+      if (!r[p].fitted) continue;
+      const std::size_t i = static_cast<std::size_t>(index_of(p));
+      ++count[i];
+      inside[i] += std::fabs(r[p].value - truth_of(truth, p)) <= r[p].error;
+    }
+  }
+};
+
+TEST(BootstrapTest, RunBootstrapErrorsAreCalibrated) {
+  const SyntheticSpec spec = coverage_spec();
+  Coverage coverage;
+  Coverage covariance_only;
+  for (int k = 0; k < kRealisations; ++k) {
+    const testing::SyntheticGroup g = make_group(spec, 1000 + static_cast<std::uint64_t>(k));
+    FitResult r = fit_with_bootstrap(g, spec_of(true, false, false), kResamples);
+    coverage.add(r, spec.truth);
+    for (auto& e : r.parameters) e.error = e.error_covariance;
+    covariance_only.add(r, spec.truth);
+  }
+  EXPECT_GE(coverage.converged, kRealisations * 95 / 100);
+  std::printf(
+      "run bootstrap 1-sigma coverage over %d fits: mu_c %.2f, nu %.2f (covariance: %.2f, %.2f)\n",
+      coverage.converged, coverage.fraction(Parameter::kMuC), coverage.fraction(Parameter::kNu),
+      covariance_only.fraction(Parameter::kMuC), covariance_only.fraction(Parameter::kNu));
+  for (const Parameter p : {Parameter::kMuC, Parameter::kNu}) {
+    EXPECT_GE(coverage.fraction(p), kCoverageLow) << parameter_name(p);
+    EXPECT_LE(coverage.fraction(p), kCoverageHigh) << parameter_name(p);
+  }
+  // The covariance ignores the correlation of rows within runs: it covers far less.
+  EXPECT_LT(covariance_only.fraction(Parameter::kMuC), 0.45);
+}
+
+TEST(BootstrapTest, JointFitErrorsAreCalibrated) {
+  // 40 realisations x 5 parameters, pooled (parameters of one fit are correlated, so the
+  // effective number is nearer 100): measured 60%.
+  const SyntheticSpec spec = coverage_spec();
+  Coverage coverage;
+  for (int k = 0; k < 40; ++k) {
+    const testing::SyntheticGroup g = make_group(spec, 2000 + static_cast<std::uint64_t>(k));
+    coverage.add(fit_with_bootstrap(g, spec_of(true, true, true), 30), spec.truth);
+  }
+  int inside = 0;
+  int count = 0;
+  for (std::size_t i = 0; i < kNumParameters; ++i) {
+    inside += coverage.inside[i];
+    count += coverage.count[i];
+  }
+  ASSERT_GT(count, 150);
+  const double pooled = static_cast<double>(inside) / count;
+  std::printf("joint fit 1-sigma coverage, 5 parameters pooled over %d fits: %.2f\n",
+              coverage.converged, pooled);
+  EXPECT_GE(pooled, 0.50);
+  EXPECT_LE(pooled, kCoverageHigh);
+}
+
+TEST(BootstrapTest, ParametricBootstrapIsCalibratedOnIndependentRows) {
+  // CSV-only input: rows with independent Gaussian noise and exact errors, where the
+  // parametric bootstrap is the right model.
+  SyntheticSpec spec = coverage_spec();
+  Coverage coverage;
+  for (int k = 0; k < kRealisations; ++k) {
+    const TableSet tables =
+        generate_independent_tables(spec, 3000 + static_cast<std::uint64_t>(k), 2000.0, 0.03);
+    const std::vector<Group> groups = group_tables(tables);
+    const PreparedGroup group = prepare_group(groups.at(0), DataOptions{});
+    const GroupStart start = find_start(group, StartOptions{});
+    std::unique_ptr<CollapseProblem> problem;
+    FitResult r =
+        fit_collapse(group, start, spec_of(true, false, false), FitSettings{}, nullptr, &problem);
+    if (problem) {
+      std::vector<BootstrapTarget> targets = {{problem.get(), &r}};
+      ReplicateSource source(group, BootstrapMethod::kParametric, nullptr, DataOptions{}, 5,
+                             needed_rows(group, targets));
+      run_bootstrap(source, targets, kResamples, FitSettings{});
+    }
+    EXPECT_TRUE(r.status != FitStatus::kConverged || r.error_method == "parametric_bootstrap");
+    coverage.add(r, spec.truth);
+  }
+  std::printf("parametric bootstrap 1-sigma coverage over %d fits: mu_c %.2f, nu %.2f\n",
+              coverage.converged, coverage.fraction(Parameter::kMuC),
+              coverage.fraction(Parameter::kNu));
+  for (const Parameter p : {Parameter::kMuC, Parameter::kNu}) {
+    EXPECT_GE(coverage.fraction(p), kCoverageLow) << parameter_name(p);
+    EXPECT_LE(coverage.fraction(p), kCoverageHigh) << parameter_name(p);
+  }
+}
+
+TEST(BootstrapTest, ReplicatesAreDeterministic) {
+  const testing::SyntheticGroup g = make_group(small_spec(), 41);
+  const FitResult a = fit_with_bootstrap(g, spec_of(true, true, false), 20);
+  const FitResult b = fit_with_bootstrap(g, spec_of(true, true, false), 20);
+  ASSERT_EQ(a.status, FitStatus::kConverged);
+  for (const Parameter p : kAllParameters) {
+    if (!a[p].fitted) continue;
+    EXPECT_EQ(a[p].error_bootstrap, b[p].error_bootstrap) << parameter_name(p);
+  }
+}
+
+TEST(BootstrapTest, LayerThatDoesNotMatchTheTablesIsNotUsed) {
+  const SyntheticSpec spec = small_spec();
+  const RunLayer layer = generate_run_layer(spec, 42);
+  const std::vector<Group> groups = group_tables(tables_from_layer(layer));
+  // Tables from other runs than the layer's.
+  const std::vector<Group> other = group_tables(tables_from_layer(generate_run_layer(spec, 43)));
+  PreparedGroup group = prepare_group(other.at(0), DataOptions{});
+  GroupRuns runs;
+  const auto why = link_run_layer(group, layer, DataOptions{}, runs);
+  ASSERT_TRUE(why.has_value());
+  EXPECT_NE(why->find("per_run.h5 gives"), std::string::npos) << *why;
+  // The matching tables link, row by row.
+  PreparedGroup matching = prepare_group(groups.at(0), DataOptions{});
+  EXPECT_FALSE(link_run_layer(matching, layer, DataOptions{}, runs).has_value());
+  EXPECT_GE(matching.rows[0].front().grid, 0);
+  EXPECT_GE(matching.rows[0].front().ensemble, 0);
+}
+
+TEST(BootstrapTest, ReplicateRowsFollowTheUsabilityRules) {
+  const testing::SyntheticGroup g = make_group(small_spec(), 44);
+  std::array<std::vector<bool>, kNumObservables> needed;
+  for (int o = 0; o < kNumObservables; ++o) {
+    needed[static_cast<std::size_t>(o)].assign(g.group.rows[static_cast<std::size_t>(o)].size(),
+                                               true);
+  }
+  ReplicateSource source(g.group, BootstrapMethod::kRuns, &g.runs, DataOptions{}, 3, needed);
+  Replicate replicate;
+  source.draw(0, replicate);
+  for (int o = 0; o < kNumObservables; ++o) {
+    const auto& rows = g.group.rows[static_cast<std::size_t>(o)];
+    for (std::size_t r = 0; r < rows.size(); ++r) {
+      const double se = replicate.se[static_cast<std::size_t>(o)][r];
+      if (!rows[r].usable) {
+        EXPECT_TRUE(std::isnan(se));
+      } else if (std::isfinite(se)) {
+        EXPECT_GT(se, 0.0);  // floored, never zero
+        EXPECT_TRUE(std::isfinite(replicate.value[static_cast<std::size_t>(o)][r]));
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace fits
