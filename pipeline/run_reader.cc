@@ -1,9 +1,12 @@
 #include "pipeline/run_reader.h"
 
+#include <toml++/toml.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <map>
 #include <optional>
 #include <system_error>
 #include <vector>
@@ -75,6 +78,47 @@ std::string attribute_text(const h5::Group& group, const std::string& name) {
     default:
       fail(RunProblem::kBadShape,
            group.where() + ": attribute '" + name + "' is not a scalar bool, number or string");
+  }
+}
+
+// Flattens a TOML table into dotted keys with the text attribute_text() gives the same value
+// (arrays as comma-joined elements, as the run file stores them).
+void flatten(const toml::table& table, const std::string& prefix,
+             std::map<std::string, std::string>& out) {
+  for (const auto& [key, node] : table) {
+    const std::string dotted =
+        prefix.empty() ? std::string(key.str()) : prefix + "." + std::string(key.str());
+    if (const toml::table* sub = node.as_table()) {
+      flatten(*sub, dotted, out);
+      continue;
+    }
+    if (is_unchecked_setting(dotted)) continue;
+    const auto scalar = [](const toml::node& n) -> std::string {
+      if (const auto* b = n.as_boolean()) return b->get() ? "true" : "false";
+      if (const auto* i = n.as_integer()) return std::to_string(i->get());
+      if (const auto* f = n.as_floating_point()) return format_double(f->get());
+      if (const auto* t = n.as_string()) return t->get();
+      return "<not a scalar>";
+    };
+    if (const toml::array* array = node.as_array()) {
+      std::string joined;
+      for (const toml::node& element : *array) {
+        joined += (joined.empty() ? "" : ",") + scalar(element);
+      }
+      out[dotted] = joined;
+    } else {
+      out[dotted] = scalar(node);
+    }
+  }
+}
+
+void settings_from_scene(const std::string& scene, RunInfo& info) {
+  try {
+    flatten(toml::parse(scene, info.path + ":/parameters/scene"), "", info.settings);
+  } catch (const toml::parse_error& e) {
+    fail(RunProblem::kBadValue,
+         info.path + ":" + text(schema::kParameters) +
+             ": attribute 'scene' is not valid TOML: " + std::string(e.description()));
   }
 }
 
@@ -227,8 +271,11 @@ struct RunReader::Impl {
 
 namespace {
 
-// Opens /observables/<name>; a missing series is an error only when `required`.
-void open_series(const h5::Group& root, std::string_view name, bool required, Series& series) {
+// Opens /observables/<name>; a missing series is an error only when `required`. The step
+// dataset must exist; it is opened (and checked) only with `with_steps`: the writer appends a
+// row to every series at once, so shear_strain's steps stand for all.
+void open_series(const h5::Group& root, std::string_view name, bool required, Series& series,
+                 bool with_steps = false) {
   series.name = text(name);
   const std::string value_path = observable_path(name, schema::kValue);
   const std::string step_path = observable_path(name, schema::kStep);
@@ -239,8 +286,9 @@ void open_series(const h5::Group& root, std::string_view name, bool required, Se
              " is missing (a run file always records " + text(name) + ")");
   }
   h5::Dataset value = root.open_dataset(value_path);
-  h5::Dataset step = root.open_dataset(step_path);
+  h5::Dataset step = with_steps ? root.open_dataset(step_path) : h5::Dataset();
   for (const h5::Dataset* d : {&value, &step}) {
+    if (!d->valid()) continue;
     if (d->shape().size() != 1) {
       std::string shape = "[";
       for (const std::size_t n : d->shape())
@@ -253,7 +301,7 @@ void open_series(const h5::Group& root, std::string_view name, bool required, Se
       fail(RunProblem::kBadShape, d->where() + ": not a float64 or integer dataset");
     }
   }
-  if (step.type() == h5::Type::kFloat64) {
+  if (step.valid() && step.type() == h5::Type::kFloat64) {
     fail(RunProblem::kBadShape, step.where() + ": steps must be integers");
   }
   if (const std::optional<h5::ChunkLayout> layout = value.chunk_layout();
@@ -360,9 +408,10 @@ RunReader RunReader::open(const fs::path& path, const RunReaderOptions& options)
   }
   if (options.block_rows == 0) throw std::invalid_argument("RunReaderOptions: block_rows is 0");
 
-  const std::lock_guard<std::mutex> lock(hdf5_mutex());
+  std::unique_lock<std::mutex> lock(hdf5_mutex());
   // Declared after the lock: destroyed (closing its handles) while the lock is still held.
   auto impl = std::make_unique<Impl>();
+  std::string scene;  // the resolved scene (TOML), the source of the settings when present
   try {
     impl->path = path;
     impl->options = options;
@@ -426,14 +475,21 @@ RunReader RunReader::open(const fs::path& path, const RunReaderOptions& options)
     if (attributes.has("d_gamma")) info.d_gamma = attributes.number("d_gamma");
     if (attributes.has("gamma_max")) info.gamma_max = attributes.number("gamma_max");
     if (attributes.has("relax.force_tol")) info.force_tol = attributes.number("relax.force_tol");
-    for (const std::string& key : parameters.attribute_names()) {
-      if (!is_unchecked_setting(key)) info.settings[key] = attribute_text(parameters, key);
+    // Every scalar setting is an attribute and also a key of the resolved scene: one string
+    // attribute instead of dozens of attribute reads under the lock. Without a scene, the
+    // attributes.
+    if (attributes.has(schema::kAttrScene)) {
+      scene = attributes.string(schema::kAttrScene);
+    } else {
+      for (const std::string& key : parameters.attribute_names()) {
+        if (!is_unchecked_setting(key)) info.settings[key] = attribute_text(parameters, key);
+      }
     }
 
     if (!root.exists(schema::kObservables)) {
       fail(RunProblem::kMissingData, name + ": no " + text(schema::kObservables) + " group");
     }
-    open_series(root, schema::kShearStrain, true, impl->gamma);
+    open_series(root, schema::kShearStrain, true, impl->gamma, true);
     open_series(root, schema::kStressRatio, true, impl->mu);
     if (options.read_pressure) open_series(root, schema::kPressure, false, impl->pressure);
     if (options.read_energy) open_series(root, schema::kPotentialEnergy, false, impl->energy);
@@ -458,16 +514,16 @@ RunReader RunReader::open(const fs::path& path, const RunReaderOptions& options)
     // The readable length: the shortest extent (a writer flushes step and value of every
     // series together, but a reader may see a flush half done).
     const std::vector<Series*> used = impl->used();
-    std::size_t rows = impl->gamma.value.rows();
-    for (const Series* s : used) rows = std::min({rows, s->value.rows(), s->step.rows()});
+    const std::size_t step_rows = impl->gamma.step.rows();
+    std::size_t rows = step_rows;
+    for (const Series* s : used) rows = std::min(rows, s->value.rows());
     if (info.complete) {
       for (const Series* s : used) {
-        if (s->value.rows() != rows || s->step.rows() != rows) {
+        if (s->value.rows() != rows || step_rows != rows) {
           fail(RunProblem::kInconsistent,
                name + ": complete run with series of different lengths: " +
-                   text(schema::kShearStrain) + " has " + std::to_string(impl->gamma.value.rows()) +
-                   " rows, " + s->name + " " + std::to_string(s->value.rows()) + " (steps " +
-                   std::to_string(s->step.rows()) + ")");
+                   text(schema::kShearStrain) + " has " + std::to_string(step_rows) + " steps, " +
+                   s->name + " " + std::to_string(s->value.rows()) + " rows");
         }
       }
     }
@@ -476,9 +532,8 @@ RunReader RunReader::open(const fs::path& path, const RunReaderOptions& options)
                                                      : ": no states flushed yet (incomplete run)"));
     }
     info.n_states = static_cast<std::int64_t>(rows);
-    // Every series must cover the same steps, in order: the first and last steps of each equal
-    // shear_strain's, which increase from first to last (the order of the states in between
-    // is checked on the strains while streaming; steps are not read again).
+    // The steps increase from the first state to the last (the order of the states between is
+    // checked on the strains while streaming; steps are not read again).
     const std::vector<std::int64_t> first = impl->gamma.step.read_int64(0, 1);
     const std::vector<std::int64_t> last = impl->gamma.step.read_int64(rows - 1, 1);
     if (rows > 1 && !(last[0] > first[0])) {
@@ -486,16 +541,20 @@ RunReader RunReader::open(const fs::path& path, const RunReaderOptions& options)
                                           observable_path(schema::kShearStrain, schema::kStep) +
                                           ": steps do not increase");
     }
-    for (const Series* s : used) {
-      if (s->step.read_int64(0, 1) != first || s->step.read_int64(rows - 1, 1) != last) {
-        fail(RunProblem::kInconsistent,
-             name + ": " + s->name + " covers other steps than " + text(schema::kShearStrain));
-      }
-    }
-    return RunReader(std::move(impl));
   } catch (const h5::Error& e) {
     fail(RunProblem::kCorrupt, name + ": " + e.what());
   }
+  // The settings from the scene text, parsed outside the lock. On failure, the handles are
+  // closed under the lock again.
+  lock.unlock();
+  try {
+    if (!scene.empty()) settings_from_scene(scene, impl->info);
+  } catch (...) {
+    lock.lock();
+    impl.reset();
+    throw;
+  }
+  return RunReader(std::move(impl));
 }
 
 bool RunReader::next(StateBlock& block) {

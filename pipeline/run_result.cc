@@ -19,8 +19,9 @@ bool is_unchecked_setting(std::string_view key) {
     if (key == k) return true;
   }
   // What is written and when does not change the states: record (the contacts tables follow
-  // what each run recorded), output.flush_every, snapshots, progress reports.
-  return key == "record" || key.substr(0, 7) == "output.";
+  // what each run recorded), output.flush_every, snapshots, progress reports. `from` names the
+  // configuration a run was sheared from: per run, like the seed.
+  return key == "record" || key == "from" || key.substr(0, 7) == "output.";
 }
 
 }  // namespace pipeline
