@@ -3,11 +3,10 @@
 #include <glob.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <map>
-#include <mutex>
 #include <set>
 #include <sstream>
 #include <system_error>
@@ -17,6 +16,7 @@
 #include "pipeline/per_run_layer.h"
 #include "pipeline/result_cache.h"
 #include "pipeline/table_writer.h"
+#include "pipeline/worker_pool.h"
 #include "yieldscale/version.h"
 
 namespace pipeline {
@@ -241,7 +241,51 @@ Outcome process(const fs::path& path, const AnalyzeRequest& request, const Resul
   } catch (const BadRunError& e) {
     outcome.skipped.problem = e.problem();
     outcome.skipped.reason = e.what();
+  } catch (const std::exception& e) {
+    // Not a defect of the file that RunReader names (e.g. out of memory): still this file's.
+    outcome.skipped.problem = RunProblem::kCorrupt;
+    outcome.skipped.reason = path.string() + ": " + e.what();
   }
+  return outcome;
+}
+
+// An Outcome as bytes, for the way back from a worker process.
+std::string encode(const Outcome& outcome) {
+  std::string bytes(1, outcome.result ? 'R' : 'S');
+  if (outcome.result) {
+    bytes += outcome.from_cache ? '1' : '0';
+    bytes += pipeline::encode(*outcome.result);
+    return bytes;
+  }
+  const auto problem = static_cast<std::int32_t>(outcome.skipped.problem);
+  bytes.append(reinterpret_cast<const char*>(&problem), sizeof problem);
+  bytes += outcome.skipped.path;
+  bytes += '\0';
+  bytes += outcome.skipped.reason;
+  return bytes;
+}
+
+std::optional<Outcome> decode_outcome(const std::string& bytes) {
+  if (bytes.size() < 2) return std::nullopt;
+  Outcome outcome;
+  if (bytes[0] == 'R') {
+    outcome.from_cache = bytes[1] == '1';
+    outcome.result = decode(bytes.substr(2));
+    if (!outcome.result) return std::nullopt;
+    return outcome;
+  }
+  if (bytes[0] != 'S' || bytes.size() < 1 + sizeof(std::int32_t)) return std::nullopt;
+  std::int32_t problem = 0;
+  std::memcpy(&problem, bytes.data() + 1, sizeof problem);
+  if (problem < 0 || problem > static_cast<std::int32_t>(RunProblem::kMixedSettings)) {
+    return std::nullopt;
+  }
+  outcome.skipped.problem = static_cast<RunProblem>(problem);
+  const std::string rest = bytes.substr(1 + sizeof problem);
+  const std::size_t split = rest.find('\0');
+  if (split == std::string::npos) return std::nullopt;
+  outcome.skipped.path = rest.substr(0, split);
+  outcome.skipped.reason = rest.substr(split + 1);
   return outcome;
 }
 
@@ -335,34 +379,45 @@ AnalyzeReport analyze(const AnalyzeRequest& request) {
     cache.emplace(cache_dir, fingerprint(request.settings), version_text());
   }
 
-  // Parallel over files: each worker takes the next file; HDF5 calls serialise on hdf5_mutex().
+  // Parallel over files in worker processes (worker_pool.h: HDF5 serialises the calls of one
+  // process); one job, or a failure to start workers, runs in this process.
   std::vector<Outcome> outcomes(files.size());
-  unsigned threads = request.threads > 0 ? request.threads : std::thread::hardware_concurrency();
-  threads = std::max(
-      1u,
-      std::min<unsigned>(threads, static_cast<unsigned>(std::max<std::size_t>(files.size(), 1))));
-  report.threads = threads;
-  std::atomic<std::size_t> next{0};
-  std::atomic<std::int64_t> states_read{0};
-  std::mutex progress_mutex;
+  unsigned jobs = request.jobs > 0 ? request.jobs : std::thread::hardware_concurrency();
+  jobs = std::max(1u, std::min<unsigned>(jobs, static_cast<unsigned>(files.size())));
+  report.jobs = jobs;
   std::size_t done = 0;
-  const auto work = [&] {
-    for (std::size_t i = next++; i < files.size(); i = next++) {
-      outcomes[i] = process(files[i], request, cache ? &*cache : nullptr);
-      if (outcomes[i].result && !outcomes[i].from_cache) {
-        states_read += outcomes[i].result->measures.n_states;
-      }
-      if (request.progress) {
-        const std::lock_guard<std::mutex> lock(progress_mutex);
-        request.progress(++done, files.size(), states_read.load());
-      }
-    }
+  const auto finish_one = [&](std::size_t i, Outcome outcome) {
+    if (outcome.result && !outcome.from_cache)
+      report.states_read += outcome.result->measures.n_states;
+    outcomes[i] = std::move(outcome);
+    if (request.progress) request.progress(++done, files.size(), report.states_read);
   };
-  std::vector<std::thread> pool;
-  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work);
-  work();
-  for (std::thread& t : pool) t.join();
-  report.states_read = states_read.load();
+  const ResultCache* cache_ptr = cache ? &*cache : nullptr;
+  std::vector<std::size_t> in_process;
+  if (jobs > 1) {
+    const WorkerRun run = run_in_workers(
+        files.size(), jobs,
+        [&](std::size_t i) { return encode(process(files[i], request, cache_ptr)); },
+        [&](std::size_t i, std::string&& bytes) {
+          std::optional<Outcome> outcome = decode_outcome(bytes);
+          if (!outcome) {
+            outcome.emplace();
+            outcome->skipped = {files[i].string(), RunProblem::kCorrupt,
+                                files[i].string() + ": the worker's result could not be decoded"};
+          }
+          finish_one(i, std::move(*outcome));
+        });
+    for (const WorkerFailure& f : run.failures) {
+      Outcome outcome;
+      outcome.skipped = {files[f.index].string(), RunProblem::kCorrupt,
+                         files[f.index].string() + ": " + f.reason};
+      finish_one(f.index, std::move(outcome));
+    }
+    in_process = run.not_done;
+  } else {
+    for (std::size_t i = 0; i < files.size(); ++i) in_process.push_back(i);
+  }
+  for (const std::size_t i : in_process) finish_one(i, process(files[i], request, cache_ptr));
 
   std::vector<std::pair<RunResult, bool>> used;
   for (Outcome& o : outcomes) {
@@ -434,8 +489,8 @@ std::string format_summary(const AnalyzeReport& report, const AnalyzeRequest& re
   if (report.states_read > 0) {
     const double rate = static_cast<double>(report.states_read) / std::max(report.seconds, 1e-9);
     char line[160];
-    std::snprintf(line, sizeof line, "read %lld states in %.2f s (%.3g states/s, %u threads)\n",
-                  static_cast<long long>(report.states_read), report.seconds, rate, report.threads);
+    std::snprintf(line, sizeof line, "read %lld states in %.2f s (%.3g states/s, %u jobs)\n",
+                  static_cast<long long>(report.states_read), report.seconds, rate, report.jobs);
     out << line;
   }
   for (const EnsembleSummary& e : report.tables.ensembles) {

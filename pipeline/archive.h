@@ -2,9 +2,10 @@
 //
 //   1. Inputs: files, folders (searched recursively for *.h5, *.hdf5 and *.h5md, skipping the
 //      output folder) and glob patterns, deduplicated by canonical path.
-//   2. Per run, in parallel over files: the cached result if the file's identity and the
-//      analysis settings are unchanged (ResultCache), else RunReader -> RunAnalysis. A file that
-//      cannot be analysed is skipped with its problem and reason; so is an incomplete run unless
+//   2. Per run, in parallel over files (worker processes, worker_pool.h): the cached result if
+//      the file's identity and the analysis settings are unchanged (ResultCache), else
+//      RunReader -> RunAnalysis. A file that cannot be analysed is skipped with its problem and
+//      reason (also when the worker reading it crashes); so is an incomplete run unless
 //      include_incomplete is set.
 //   3. Runs whose non-swept settings differ (d_gamma, relax.force_tol, ...) are refused, unless
 //      allow_mixed is set; the differing keys are reported either way.
@@ -15,7 +16,8 @@
 //
 // Outcome and exit code: 0 when tables were written; 2 (bad input) when no run is usable, when
 // runs are refused as mixed, or with `strict` when anything was skipped (then nothing is
-// written); runtime failures (an output folder that cannot be written) throw.
+// written); runtime failures (an output folder that cannot be written) throw. With jobs > 1,
+// analyze() forks: call it while no other thread of the process uses HDF5.
 #pragma once
 
 #include <cstdint>
@@ -38,13 +40,13 @@ struct AnalyzeRequest {
   AnalysisSettings settings;
   std::string settings_source = "defaults";  // the study file, for provenance
   std::vector<std::string> overrides;        // the --set assignments, for provenance
-  unsigned threads = 0;                      // 0: one per hardware thread
+  unsigned jobs = 0;  // parallel worker processes over files (worker_pool.h); 0: one per
+                      // hardware thread; 1: in this process
   bool strict = false;
   bool use_cache = true;
   std::size_t block_rows = 8192;
   std::string command_line;  // echoed into tables.json
-  // Called after each run with (runs done, runs total, states read so far); from one thread at
-  // a time.
+  // Called after each run with (runs done, runs total, states read so far), in this process.
   std::function<void(std::size_t, std::size_t, std::int64_t)> progress;
 };
 
@@ -70,7 +72,7 @@ struct AnalyzeReport {
   bool refused_mixed = false;
   std::int64_t states_read = 0;  // read from run files in this pass (not from the cache)
   double seconds = 0.0;
-  unsigned threads = 1;
+  unsigned jobs = 1;
   EnsembleTables tables;
   std::vector<std::string> files_written;
   int exit_code = 0;

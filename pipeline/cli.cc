@@ -22,7 +22,7 @@ namespace po = boost::program_options;
 
 constexpr const char* kUsage =
     "usage: yieldscale analyze RUNS... --out DIR [--study FILE] [--set key=value ...]\n"
-    "                          [--threads N] [--strict] [--no-cache] [--quiet]\n"
+    "                          [--jobs N] [--strict] [--no-cache] [--quiet]\n"
     "\n"
     "Analyses run files (files, folders searched recursively for *.h5, or quoted glob\n"
     "patterns) and writes per ensemble (d, N, p~) the tables F.csv, gamma_slip.csv,\n"
@@ -77,7 +77,7 @@ int run_analyze_command(int argc, char** argv) {
   std::string out_dir;
   std::string study;
   std::vector<std::string> overrides;
-  unsigned threads = 0;
+  unsigned jobs = 0;
   po::options_description options("options");
   options.add_options()("help,h", "show this help")("out,o", po::value<std::string>(&out_dir),
                                                     "output folder (created if missing); required")(
@@ -85,8 +85,8 @@ int run_analyze_command(int argc, char** argv) {
       "study file (TOML) whose [analysis] table holds the settings")(
       "set", po::value<std::vector<std::string>>(&overrides)->composing(),
       "override one analysis setting: analysis.<key>=<value> (repeatable)")(
-      "threads,j", po::value<unsigned>(&threads)->default_value(0),
-      "worker threads over files; 0 = one per hardware thread")(
+      "jobs,j", po::value<unsigned>(&jobs)->default_value(0),
+      "parallel worker processes over files; 0 = one per hardware thread, 1 = none")(
       "strict", "fail with exit code 2, writing nothing, if any input cannot be analysed")(
       "no-cache", "ignore and do not write the per-run cache in DIR/cache")(
       "quiet,q", "no progress and no summary (errors still go to stderr)");
@@ -115,7 +115,7 @@ int run_analyze_command(int argc, char** argv) {
         study.empty() ? std::nullopt : std::optional<std::filesystem::path>(study), overrides);
     request.settings_source = study.empty() ? "defaults" : study;
     request.overrides = overrides;
-    request.threads = threads;
+    request.jobs = jobs;
     request.strict = vm.count("strict") > 0;
     request.use_cache = vm.count("no-cache") == 0;
     request.command_line = join_command(argc, argv);

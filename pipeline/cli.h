@@ -1,6 +1,6 @@
 // `yieldscale analyze`: the command-line front of archive analysis (archive.h).
 //
-//   yieldscale analyze RUNS... --out DIR [--study FILE] [--set key=value ...] [--threads N]
+//   yieldscale analyze RUNS... --out DIR [--study FILE] [--set key=value ...] [--jobs N]
 //                      [--strict] [--no-cache] [--quiet]
 //
 // argv[0] is the subcommand name ("analyze"); the options follow. Prints the summary to stdout

@@ -41,11 +41,11 @@ std::string slurp(const fs::path& path) {
 }
 
 AnalyzeRequest request_for(const std::vector<std::string>& inputs, const fs::path& out,
-                           unsigned threads = 2) {
+                           unsigned jobs = 2) {
   AnalyzeRequest r;
   r.inputs = inputs;
   r.out_dir = out;
-  r.threads = threads;
+  r.jobs = jobs;
   r.settings = parse_analysis_settings("", {"analysis.slip_threshold=1e-5"});
   return r;
 }
@@ -97,7 +97,7 @@ TEST(Analyze, IncrementalPassEqualsFullPass) {
   EXPECT_EQ(cached, 4u);  // only the two new runs were read
   EXPECT_EQ(second.states_read, 2 * kStates);
 
-  // The same tables, byte for byte, whatever the order, threads and cache.
+  // The same tables, byte for byte, whatever the order, worker processes and cache.
   for (const std::string& table : kTables) {
     SCOPED_TRACE(table);
     ASSERT_TRUE(fs::exists(dir / "full" / table));

@@ -76,7 +76,7 @@ testing::TempDir* AnalyzeCommand::runs_ = nullptr;
 TEST_F(AnalyzeCommand, TablesFromTwoSimulatedRuns) {
   // The demo runs stop at gamma = 0.2: a slip regime from 0.05 keeps 150 states each.
   const Result r = run("analyze " + runs().string() + " --out " + out_.path().string() +
-                       " --set analysis.gamma_cut=0.05 --threads 2");
+                       " --set analysis.gamma_cut=0.05 --jobs 2");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("runs used: 2"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("skipped: 0"), std::string::npos) << r.output;
