@@ -121,9 +121,13 @@ std::string read_string_attribute(hid_t object, const char* name) {
   if (!attribute.valid()) return {};
   Hid type(H5Aget_type(attribute.get()), H5Tclose);
   if (H5Tget_class(type.get()) != H5T_STRING) return {};
+  // The memory type takes the file's character set: HDF5 does not convert UTF-8 (the h5
+  // layer's strings) to ASCII.
+  const H5T_cset_t cset = H5Tget_cset(type.get());
   if (H5Tis_variable_str(type.get()) > 0) {
     Hid memory(H5Tcopy(H5T_C_S1), H5Tclose);
     H5Tset_size(memory.get(), H5T_VARIABLE);
+    H5Tset_cset(memory.get(), cset);
     char* text = nullptr;
     if (H5Aread(attribute.get(), memory.get(), &text) < 0 || text == nullptr) return {};
     std::string result(text);
@@ -134,6 +138,7 @@ std::string read_string_attribute(hid_t object, const char* name) {
   std::string buffer(size, '\0');
   Hid memory(H5Tcopy(H5T_C_S1), H5Tclose);
   H5Tset_size(memory.get(), size);
+  H5Tset_cset(memory.get(), cset);
   if (H5Aread(attribute.get(), memory.get(), buffer.data()) < 0) return {};
   buffer.resize(std::strlen(buffer.c_str()));
   return buffer;
@@ -448,14 +453,16 @@ void write_run_layer(const std::filesystem::path& path, const RunLayer& layer) {
   Hid file(H5Fcreate(name.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
   if (!file.valid()) throw std::runtime_error(name + ": cannot create");
   {
-    const std::string format = "yieldscale per-run layer";
+    // A variable-length UTF-8 string, as the pipeline's h5 layer writes it.
+    const char* format = "yieldscale per-run layer";
     Hid type(H5Tcopy(H5T_C_S1), H5Tclose);
-    H5Tset_size(type.get(), format.size());
+    H5Tset_size(type.get(), H5T_VARIABLE);
+    H5Tset_cset(type.get(), H5T_CSET_UTF8);
     Hid space(H5Screate(H5S_SCALAR), H5Sclose);
     Hid attribute(
         H5Acreate2(file.get(), "format", type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT),
         H5Aclose);
-    H5Awrite(attribute.get(), type.get(), format.data());
+    H5Awrite(attribute.get(), type.get(), &format);
     const std::int64_t version = 1;
     Hid version_attribute(H5Acreate2(file.get(), "format_version", H5T_STD_I64LE, space.get(),
                                      H5P_DEFAULT, H5P_DEFAULT),
