@@ -5,6 +5,16 @@
 
 namespace sim {
 
+namespace {
+
+// A relaxation stops once every net force is below force_tol p_target, so an unjammed packing
+// keeps overlaps of about that force / K and a pressure of about force_tol p_target (measured: up
+// to 2.2 times it, 2D and 3D, from phi = 0.5 to just below jamming). Pressures below this many
+// times force_tol p_target are residual, not carried by a rigid contact network.
+constexpr double kResidualPressureFactor = 10.0;
+
+}  // namespace
+
 template <int D>
 RelaxResult relax_fixed_box(System<D>& system, double target_pressure,
                             const RelaxSettings& settings) {
@@ -24,6 +34,11 @@ PressureRelaxResult relax_at_pressure(System<D>& system, double target_pressure,
                                       const RelaxSettings& settings, PairSums<D>* sums_out) {
   PressureRelaxResult out;
   const long long evals_before = system.force_evaluations;
+  const double residual_pressure = kResidualPressureFactor * settings.force_tol * target_pressure;
+  // Compression per rescale while the packing carries no pressure; halved whenever it overshot the
+  // target, so that compress, decompress (Newton), unjam, compress cannot cycle.
+  double free_step = settings.max_scale_step;
+  bool after_free_step = false;
   PairSums<D> sums;
   for (;;) {
     const RelaxResult r = relax_fixed_box(system, target_pressure, settings);
@@ -48,9 +63,14 @@ PressureRelaxResult relax_at_pressure(System<D>& system, double target_pressure,
       break;
     }
     double s;
-    if (sums.touching == 0 || !(p > 0.0)) {
-      s = 1.0 - settings.max_scale_step;
+    // At a residual pressure the Newton step would treat the touching pairs as a rigid network and
+    // compress by only ~ p_target / K per rescale: preparation at low p~ ran out of rescales.
+    if (sums.touching == 0 || !(p > residual_pressure)) {
+      s = 1.0 - free_step;
+      after_free_step = true;
     } else {
+      if (after_free_step && p > target_pressure) free_step *= 0.5;
+      after_free_step = false;
       const double slope =
           (1.0 - D) * p - system.contact.stiffness() * sums.r2_sum / volume;  // dp/ds < 0
       s = 1.0 + (target_pressure - p) / slope;

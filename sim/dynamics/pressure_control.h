@@ -6,8 +6,10 @@
 // The rescale is a Newton step on p(s) with the contact set frozen:
 //   p(s) = K / (d V s^(d-1)) sum_c r_c (sigma_c - s r_c),
 //   dp/ds|_(s=1) = (1 - d) p - K sum_c r_c^2 / V,
-// clamped to a relative change of max_scale_step. With no contact (p = 0) the box is compressed
-// by max_scale_step, which is how preparation finds jamming from a dilute random placement.
+// clamped to a relative change of max_scale_step. With no contact, or only the residual pressure
+// an unjammed packing keeps at the force tolerance (a few force_tol p_target), the box is
+// compressed by max_scale_step (halved after each such compression overshoots the target), which
+// is how preparation finds jamming from a dilute random placement.
 #pragma once
 
 #include <functional>
