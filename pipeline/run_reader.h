@@ -3,13 +3,14 @@
 // It opens a run file (sim/io/trajectory_schema.h), checks that it is one (a /parameters group
 // with the schema version this program reads, the ensemble attributes dimension, N and p_tilde,
 // the shear_strain and stress_ratio series as 1-D numeric datasets), reads the attributes into
-// a RunInfo and then hands out the states in blocks of `block_rows`, reading each block's rows
-// of each series with one hyperslab read. Memory is O(block_rows x series), whatever the run
-// length.
+// a RunInfo (the settings from the resolved scene) and then hands out the states in blocks of
+// `block_rows`. Series stored with shuffle + deflate (as run files are) are read as stored
+// chunk bytes and decoded outside HDF5 (chunk_codec.h), others by hyperslab reads. Memory is
+// O(block_rows + chunk rows) per series, whatever the run length.
 //
 // Files still being written are read as their flushed prefix: the run's length is the shortest
-// step/value extent of the series used, as of open(); `complete` in RunInfo says whether that is
-// the whole run. In a complete run every series must have the same length.
+// extent of the series used (and of shear_strain's steps), as of open(); `complete` in RunInfo
+// says whether that is the whole run. In a complete run every series must have the same length.
 //
 // Every defect throws BadRunError naming the file, the object and what is wrong, classified by
 // RunProblem: a file that is not HDF5, truncated or corrupt, not a run file, of another schema
@@ -19,7 +20,7 @@
 //
 // Threads: HDF5 is used from one thread at a time; RunReader takes hdf5_mutex() around every
 // HDF5 call (opening, reading, closing), so readers on different threads may run concurrently
-// and only their HDF5 calls are serialised.
+// and only their HDF5 calls (not the decompression) are serialised.
 //
 // Not here: analysis, or the policy on incomplete runs (analyze decides).
 #pragma once
