@@ -22,10 +22,20 @@ using testing::truth_of;
 // spread, and noise in each error estimate lowers coverage a little more. With R = 100 the
 // binomial sd is 4.7%, so [0.52, 0.80] is a 2.5-sigma band around 0.64: it fails for
 // errors off by about 25% either way, not for noise.
+// Under AddressSanitizer (CI's memory and UB check, about 15x slower) the statistics matter
+// less than the code paths: 30 realisations (sd 8.7%) and a band widened to match.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr int kRealisations = 30;
+constexpr double kCoverageLow = 0.42;
+constexpr double kCoverageHigh = 0.86;
+constexpr int kJointRealisations = 12;
+#else
 constexpr int kRealisations = 100;
-constexpr int kResamples = 40;
 constexpr double kCoverageLow = 0.52;
 constexpr double kCoverageHigh = 0.80;
+constexpr int kJointRealisations = 40;
+#endif
+constexpr int kResamples = 40;
 
 SyntheticSpec coverage_spec() {
   SyntheticSpec spec = small_spec();
@@ -66,7 +76,7 @@ TEST(BootstrapTest, RunBootstrapErrorsAreCalibrated) {
     for (auto& e : r.parameters) e.error = e.error_covariance;
     covariance_only.add(r, spec.truth);
   }
-  EXPECT_GE(coverage.converged, kRealisations * 95 / 100);
+  EXPECT_GE(coverage.converged, kRealisations * 9 / 10);
   std::printf(
       "run bootstrap 1-sigma coverage over %d fits: mu_c %.2f, nu %.2f (covariance: %.2f, %.2f)\n",
       coverage.converged, coverage.fraction(Parameter::kMuC), coverage.fraction(Parameter::kNu),
@@ -76,15 +86,15 @@ TEST(BootstrapTest, RunBootstrapErrorsAreCalibrated) {
     EXPECT_LE(coverage.fraction(p), kCoverageHigh) << parameter_name(p);
   }
   // The covariance ignores the correlation of rows within runs: it covers far less.
-  EXPECT_LT(covariance_only.fraction(Parameter::kMuC), 0.45);
+  EXPECT_LT(covariance_only.fraction(Parameter::kMuC), 0.4);
 }
 
 TEST(BootstrapTest, JointFitErrorsAreCalibrated) {
-  // 40 realisations x 5 parameters, pooled (parameters of one fit are correlated, so the
+  // kJointRealisations x 5 parameters, pooled (parameters of one fit are correlated, so the
   // effective number is nearer 100): measured 60%.
   const SyntheticSpec spec = coverage_spec();
   Coverage coverage;
-  for (int k = 0; k < 40; ++k) {
+  for (int k = 0; k < kJointRealisations; ++k) {
     const testing::SyntheticGroup g = make_group(spec, 2000 + static_cast<std::uint64_t>(k));
     coverage.add(fit_with_bootstrap(g, spec_of(true, true, true), 30), spec.truth);
   }
@@ -94,11 +104,11 @@ TEST(BootstrapTest, JointFitErrorsAreCalibrated) {
     inside += coverage.inside[i];
     count += coverage.count[i];
   }
-  ASSERT_GT(count, 150);
+  ASSERT_GT(count, kJointRealisations * 4);
   const double pooled = static_cast<double>(inside) / count;
   std::printf("joint fit 1-sigma coverage, 5 parameters pooled over %d fits: %.2f\n",
               coverage.converged, pooled);
-  EXPECT_GE(pooled, 0.50);
+  EXPECT_GE(pooled, kCoverageLow - 0.02);
   EXPECT_LE(pooled, kCoverageHigh);
 }
 

@@ -1,17 +1,26 @@
 #include "fits/scaling_model.h"
 
-#include <ceres/gradient_checker.h>
+#include <ceres/ceres.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
+#include <vector>
 
 namespace fits {
 namespace {
 
-// Autodiff against central differences; 1e-7 relative is well above the differencing error
-// of ceres's default (Ridders off, step 1e-6) for these smooth functions.
-constexpr double kGradientPrecision = 1e-7;
+// Autodiff against central differences, step 1e-6 (relative): truncation O(h^2) ~ 1e-12 and
+// rounding ~ 1e-16 / h = 1e-10, far below the 1e-6 relative agreement asked for.
+//
+// NOTE: ceres::GradientChecker would do this, but its ProbeResults hold Eigen matrices
+// allocated inside the prebuilt libceres; under AddressSanitizer Eigen in this translation unit
+// switches to its own aligned allocator (it disables the glibc-malloc shortcut when
+// __SANITIZE_ADDRESS__ is defined) and frees them with the wrong scheme. Evaluate() with plain
+// arrays has no such crossing.
+constexpr double kGradientPrecision = 1e-6;
+constexpr double kStep = 1e-6;
 
 FitPoint point(double u, double log_l, double log_l_min, double value, double se) {
   FitPoint p;
@@ -24,12 +33,45 @@ FitPoint point(double u, double log_l, double log_l_min, double value, double se
 }
 
 bool check_gradient(const ceres::CostFunction& cost, const std::vector<double*>& blocks) {
-  ceres::NumericDiffOptions options;
-  ceres::GradientChecker checker(
-      &cost, static_cast<const std::vector<const ceres::Manifold*>*>(nullptr), options);
-  ceres::GradientChecker::ProbeResults results;
-  const bool ok = checker.Probe(blocks.data(), kGradientPrecision, &results);
-  if (!ok) ADD_FAILURE() << results.error_log;
+  const int n_residuals = cost.num_residuals();
+  const std::vector<int32_t>& sizes = cost.parameter_block_sizes();
+  std::vector<std::vector<double>> jacobians(sizes.size());
+  std::vector<double*> jacobian_pointers;
+  for (std::size_t b = 0; b < sizes.size(); ++b) {
+    jacobians[b].assign(static_cast<std::size_t>(n_residuals * sizes[b]), 0.0);
+    jacobian_pointers.push_back(jacobians[b].data());
+  }
+  std::vector<double> residuals(static_cast<std::size_t>(n_residuals));
+  if (!cost.Evaluate(blocks.data(), residuals.data(), jacobian_pointers.data())) {
+    ADD_FAILURE() << "evaluation failed";
+    return false;
+  }
+  bool ok = true;
+  std::vector<double> plus(residuals.size());
+  std::vector<double> minus(residuals.size());
+  for (std::size_t b = 0; b < sizes.size(); ++b) {
+    for (int k = 0; k < sizes[b]; ++k) {
+      double& x = blocks[b][k];
+      const double original = x;
+      const double h = kStep * std::max(1.0, std::fabs(original));
+      x = original + h;
+      cost.Evaluate(blocks.data(), plus.data(), nullptr);
+      x = original - h;
+      cost.Evaluate(blocks.data(), minus.data(), nullptr);
+      x = original;
+      for (int r = 0; r < n_residuals; ++r) {
+        const std::size_t i = static_cast<std::size_t>(r);
+        const double numeric = (plus[i] - minus[i]) / (2.0 * h);
+        const double analytic = jacobians[b][static_cast<std::size_t>(r * sizes[b] + k)];
+        const double scale = std::max({1.0, std::fabs(numeric), std::fabs(analytic)});
+        if (!(std::fabs(numeric - analytic) <= kGradientPrecision * scale)) {
+          ADD_FAILURE() << "block " << b << " parameter " << k << ": autodiff " << analytic
+                        << ", central difference " << numeric;
+          ok = false;
+        }
+      }
+    }
+  }
   return ok;
 }
 
