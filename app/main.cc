@@ -15,6 +15,9 @@
 #ifdef YS_HAVE_PIPELINE
 #include "pipeline/cli.h"
 #endif
+#ifdef YS_HAVE_FITS
+#include "fits/cli.h"
+#endif
 
 namespace {
 
@@ -30,6 +33,9 @@ constexpr const char* kUsage =
     "  study      run a study (sweep of scenes) locally, on Slurm or MPI, then analyse it\n"
 #ifdef YS_HAVE_PIPELINE
     "  analyze    slips, F(mu), gamma_ms and gamma_slip tables from stored runs\n"
+#endif
+#ifdef YS_HAVE_FITS
+    "  fit        finite-size-scaling collapse of the tables (Ceres): fit.json and fit.md\n"
 #endif
     "\n"
     "exit codes: 0 ok, 1 runtime failure, 2 bad input\n";
@@ -55,6 +61,9 @@ int main(int argc, char** argv) {
     if (command == "report") return app::report_command(args);
 #ifdef YS_HAVE_PIPELINE
     if (command == "analyze") return pipeline::run_analyze_command(argc - 1, argv + 1);
+#endif
+#ifdef YS_HAVE_FITS
+    if (command == "fit") return fits::run_fit_command(argc - 1, argv + 1);
 #endif
     std::fprintf(stderr, "error: unknown command '%s'\n\n%s", command.c_str(), kUsage);
     return 2;
