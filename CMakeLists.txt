@@ -35,6 +35,11 @@ if(YS_SANITIZE)
   target_compile_options(ys_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                                               -fno-sanitize-recover=undefined)
   target_link_options(ys_options INTERFACE -fsanitize=address,undefined)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # With sanitizers GCC reports -Wmaybe-uninitialized inside libstdc++ (std::regex,
+    # std::function) that its own documentation warns may be spurious; it would break -Werror.
+    target_compile_options(ys_options INTERFACE -Wno-maybe-uninitialized)
+  endif()
 endif()
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   # No -ffast-math: bitwise reproducibility and NaN checks depend on IEEE semantics.
