@@ -13,6 +13,7 @@
 #include "app/progress.h"
 #include "app/simulate_one.h"
 #include "app/snapshot_source.h"
+#include "common/format.h"
 #include "sim/io/run_file.h"
 #include "sim/io/scene.h"
 #include "study/workspace.h"
@@ -42,12 +43,6 @@ constexpr const char* kUsage =
     "run with index = I mod K (--shard/--shards, what a Slurm array task or MPI rank calls), or\n"
     "every run not claimed by another process (--claim). Complete runs are skipped, partial\n"
     "ones resumed; a run is claimed (flock) before it is touched.";
-
-std::string shortest(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 // Runs manifest entries; prints "done <index>" (or "skip"/"busy") per entry on stdout.
 int run_manifest(const fs::path& manifest, const std::vector<study::ManifestEntry>& entries,
@@ -94,7 +89,7 @@ int run_manifest(const fs::path& manifest, const std::vector<study::ManifestEntr
 std::string run_file_name(const sim::io::SceneSpec& spec, std::uint64_t seed) {
   char name[128];
   std::snprintf(name, sizeof name, "d%d-N%d-p%s-seed%04llu.h5", spec.dimension, spec.N,
-                shortest(spec.p_tilde).c_str(), static_cast<unsigned long long>(seed));
+                common::short_number(spec.p_tilde).c_str(), static_cast<unsigned long long>(seed));
   return name;
 }
 

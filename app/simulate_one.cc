@@ -5,6 +5,7 @@
 
 #include "app/command.h"
 #include "app/progress.h"
+#include "common/format.h"
 #include "sim/io/h5md_sink.h"
 #include "sim/io/run_file.h"
 #include "sim/protocol/shear_run.h"
@@ -13,15 +14,7 @@ namespace fs = std::filesystem;
 
 namespace app {
 
-namespace {
-
-std::string shortest(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
-
-}  // namespace
+namespace {}  // namespace
 
 SimulateOutcome simulate_one(const sim::io::SceneSpec& spec, const fs::path& path,
                              const SimulateOptions& options, const std::atomic<bool>* stop) {
@@ -69,8 +62,8 @@ SimulateOutcome simulate_one(const sim::io::SceneSpec& spec, const fs::path& pat
   ProgressLine line(options.quiet);
   auto progress = [&](const sim::Progress& p) {
     if (p.preparing) {
-      line.update(0.0,
-                  "preparing N=" + std::to_string(spec.N) + " at p~=" + shortest(spec.p_tilde));
+      line.update(0.0, "preparing N=" + std::to_string(spec.N) +
+                           " at p~=" + common::short_number(spec.p_tilde));
       return;
     }
     char buf[200];

@@ -8,6 +8,8 @@
 #include <set>
 #include <sstream>
 
+#include "common/format.h"
+
 namespace study {
 
 namespace {
@@ -47,12 +49,6 @@ void flatten(const toml::table& table, const std::string& prefix, std::vector<st
   }
 }
 
-std::string shortest(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
-
 [[noreturn]] void fail(std::string_view source, const std::string& what) {
   throw StudyError(std::string(source) + ": " + what);
 }
@@ -62,7 +58,8 @@ std::string shortest(double v) {
 std::string run_relative_path(const sim::io::SceneSpec& scene, std::uint64_t seed) {
   char buf[160];
   std::snprintf(buf, sizeof buf, "runs/d%d/p%s/N%d/seed%04llu.h5", scene.dimension,
-                shortest(scene.p_tilde).c_str(), scene.N, static_cast<unsigned long long>(seed));
+                common::short_number(scene.p_tilde).c_str(), scene.N,
+                static_cast<unsigned long long>(seed));
   return buf;
 }
 
@@ -159,8 +156,8 @@ StudySpec parse_study(std::string_view text, std::string_view source) {
       overrides.push_back("N=" + std::to_string(n));
       overrides.push_back("p_tilde=" + format_value(toml::value<double>(p)));
       sim::io::SceneSpec scene;
-      const std::string point =
-          std::string(source) + " [scene] at N=" + std::to_string(n) + ", p_tilde=" + shortest(p);
+      const std::string point = std::string(source) + " [scene] at N=" + std::to_string(n) +
+                                ", p_tilde=" + common::short_number(p);
       try {
         // The dimension is required by a scene: take it from the base or fail there.
         scene = sim::io::parse_scene("", overrides, point);
