@@ -35,6 +35,12 @@ if(YS_SANITIZE)
   target_compile_options(ys_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                                               -fno-sanitize-recover=undefined)
   target_link_options(ys_options INTERFACE -fsanitize=address,undefined)
+  # Eigen picks its allocator from __SANITIZE_ADDRESS__: under ASan it switches to its own
+  # offset-based aligned malloc, while the prebuilt libceres.a (no ASan) uses plain malloc/free.
+  # Template code instantiated on both sides (BDCSVD in Ceres' covariance) then frees with one
+  # and allocates with the other. glibc and ASan both return 16-byte aligned blocks, which is
+  # all Eigen needs without -mavx, so keep the plain allocator everywhere.
+  target_compile_definitions(ys_options INTERFACE EIGEN_MALLOC_ALREADY_ALIGNED=1)
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
     # With sanitizers GCC reports -Wmaybe-uninitialized inside libstdc++ (std::regex,
     # std::function) that its own documentation warns may be spurious; it would break -Werror.
