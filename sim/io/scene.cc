@@ -79,6 +79,9 @@ void visit_settings(Spec& spec, Visitor&& visit) {
 
   visit("prepare.phi_start", spec.prepare.phi_start, open_interval(0.0, 1.0));
   visit("prepare.max_rescales", spec.prepare.max_rescales, at_least(1));
+  visit("prepare.method", spec.prepare.method, any());
+  visit("prepare.force_tol", spec.prepare.force_tol, positive());
+  visit("prepare.pressure_tol", spec.prepare.pressure_tol, positive());
 
   visit("relax.method", spec.relax.method, any());
   visit("relax.force_tol", spec.relax.force_tol, positive());
@@ -747,6 +750,12 @@ SceneSpec spec_from_document(const toml::table& doc, const Diagnostics& diag) {
     spec.prepare.phi_start = PrepareSpec::default_phi_start(spec.dimension);
   }
   validate_spec(spec, diag);
+  // After validation, so that a bad relax.* value is reported under its own key.
+  if (diag.find("prepare.method") == nullptr) spec.prepare.method = spec.relax.method;
+  if (diag.find("prepare.force_tol") == nullptr) spec.prepare.force_tol = spec.relax.force_tol;
+  if (diag.find("prepare.pressure_tol") == nullptr) {
+    spec.prepare.pressure_tol = spec.relax.pressure_tol;
+  }
   return spec;
 }
 

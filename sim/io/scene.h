@@ -58,6 +58,11 @@ struct ParticlesSpec {
   bool operator==(const ParticlesSpec&) const = default;
 };
 
+enum class RelaxMethod { kFire, kDampedVerlet };
+
+// The scene spelling: "fire" or "damped_verlet".
+std::string_view to_string(RelaxMethod method);
+
 // Preparation: random placement at phi_start, then compression to the target p~.
 struct PrepareSpec {
   // Default packing fraction of the initial random placement for a dimension.
@@ -65,14 +70,16 @@ struct PrepareSpec {
 
   double phi_start = 0.5;   // in (0, 1); a scene without it gets default_phi_start(dimension)
   int max_rescales = 2000;  // pressure rescales before preparation gives up, >= 1
+  // How the compression relaxes. A scene without these keys gets relax.method, relax.force_tol
+  // and relax.pressure_tol: set them to prepare every variant of a setting sweep (relaxation
+  // method, tolerances, strain step) into the same initial state.
+  RelaxMethod method = RelaxMethod::kFire;
+  double force_tol = 1e-6;     // > 0, relative to p D_s^(d-1)
+  double pressure_tol = 5e-3;  // > 0
 
   bool operator==(const PrepareSpec&) const = default;
 };
 
-enum class RelaxMethod { kFire, kDampedVerlet };
-
-// The scene spelling: "fire" or "damped_verlet".
-std::string_view to_string(RelaxMethod method);
 
 // FIRE (Bitzek et al., PRL 97, 170201 (2006)), with an uphill counter as the stop rule.
 struct FireSpec {

@@ -26,10 +26,18 @@ Configuration<D> random_placement(int n, double size_ratio, double phi, std::uin
   return c;
 }
 
+namespace {
+
+RelaxMethod dynamics_method(io::RelaxMethod method) {
+  return method == io::RelaxMethod::kFire ? RelaxMethod::kFire : RelaxMethod::kDampedVerlet;
+}
+
+}  // namespace
+
 RelaxSettings relax_settings(const io::SceneSpec& spec) {
   RelaxSettings s;
   const auto& r = spec.relax;
-  s.method = r.method == io::RelaxMethod::kFire ? RelaxMethod::kFire : RelaxMethod::kDampedVerlet;
+  s.method = dynamics_method(r.method);
   s.force_tol = r.force_tol;
   s.pressure_tol = r.pressure_tol;
   s.max_iterations = r.max_iterations;
@@ -59,6 +67,9 @@ System<D> make_system(const io::SceneSpec& spec, Configuration<D> configuration)
 template <int D>
 PressureRelaxResult prepare(System<D>& system, const io::SceneSpec& spec) {
   RelaxSettings s = relax_settings(spec);
+  s.method = dynamics_method(spec.prepare.method);
+  s.force_tol = spec.prepare.force_tol;
+  s.pressure_tol = spec.prepare.pressure_tol;
   s.max_rescales = spec.prepare.max_rescales;
   s.max_scale_step = 1e-2;
   return relax_at_pressure<D>(system, spec.particles.stiffness * spec.p_tilde, s, nullptr);

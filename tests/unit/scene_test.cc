@@ -99,6 +99,28 @@ TEST(SceneDefaults, PhiStartDependsOnDimension) {
             0.3);
 }
 
+// Without prepare.method/force_tol/pressure_tol the compression uses the shear's settings;
+// given, they hold whatever the shear's relaxation is set to.
+TEST(SceneDefaults, PreparationFollowsRelaxUnlessSet) {
+  const SceneSpec a = parse_scene(
+      minimal_with("[relax]\nmethod = \"damped_verlet\"\nforce_tol = 1e-9\npressure_tol = 1e-4\n"));
+  EXPECT_EQ(a.prepare.method, RelaxMethod::kDampedVerlet);
+  EXPECT_EQ(a.prepare.force_tol, 1e-9);
+  EXPECT_EQ(a.prepare.pressure_tol, 1e-4);
+  const SceneSpec b = parse_scene(
+      minimal_with("[prepare]\nmethod = \"fire\"\nforce_tol = 1e-10\npressure_tol = 1e-6\n"
+                   "[relax]\nmethod = \"damped_verlet\"\nforce_tol = 1e-3\n"),
+      std::vector<std::string>{"relax.pressure_tol=0.01"}, "<scene>");
+  EXPECT_EQ(b.prepare.method, RelaxMethod::kFire);
+  EXPECT_EQ(b.prepare.force_tol, 1e-10);
+  EXPECT_EQ(b.prepare.pressure_tol, 1e-6);
+  EXPECT_EQ(b.relax.force_tol, 1e-3);
+  // An override of relax.* reaches an unset prepare.* too.
+  EXPECT_EQ(parse_scene(kMinimal2d, std::vector<std::string>{"relax.force_tol=1e-8"}, "<scene>").prepare.force_tol, 1e-8);
+  // The canonical scene lists them resolved, so a run file's scene reads back the same.
+  EXPECT_EQ(parse_scene(to_toml(a)), a);
+}
+
 TEST(SceneDefaults, ShearStrainIsAlwaysRecordedAndRecordIsCanonical) {
   const SceneSpec s =
       parse_scene(minimal_with("record = [\"stress_ratio\", \"pressure\", \"pressure\"]\n"));
@@ -414,6 +436,9 @@ density = 0.75
 [prepare]
 phi_start = 0.3
 max_rescales = 10
+method = "fire"
+force_tol = 1e-11
+pressure_tol = 2e-5
 [relax]
 method = "damped_verlet"
 force_tol = 1e-12
@@ -494,7 +519,7 @@ TEST(SceneSettings, EveryScalarSettingInCanonicalOrder) {
   std::istringstream in(to_toml(s));
   for (std::string line; std::getline(in, line);) lines += line.find(" = ") != std::string::npos;
   EXPECT_EQ(settings.size(), lines);
-  EXPECT_EQ(settings.size(), 37u);
+  EXPECT_EQ(settings.size(), 40u);
 
   auto value_of = [&](std::string_view key) {
     for (const auto& [k, v] : settings) {
@@ -524,7 +549,8 @@ TEST(SceneRunId, GoldenValue) {
   EXPECT_EQ(id.find_first_not_of("0123456789abcdef"), std::string::npos);
   // Computed once, and checked against a separate implementation of the definition in
   // docs/scenes.md. A change here changes the id of every archived run.
-  EXPECT_EQ(id, "8f713432b0d3e7d4d8052739bc2c4852");
+  // The canonical scene gained prepare.method, prepare.force_tol and prepare.pressure_tol.
+  EXPECT_EQ(id, "76fc6e6ab7711e728fc2682adaa7f4d2");
 }
 
 TEST(SceneRunId, DependsOnPhysicsAndSeedOnly) {
