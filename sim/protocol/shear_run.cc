@@ -1,6 +1,8 @@
 #include "sim/protocol/shear_run.h"
 
 #include <algorithm>
+#include <time.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -43,6 +45,26 @@ struct StepMeasurement {
   PressureRelaxResult relax;
   ContactStats contacts;
   ContactChanges changes;
+  double seconds = 0.0;      // wall clock, from the start of the step
+  double cpu_seconds = 0.0;  // this thread's CPU time, from the start of the step
+};
+
+// Wall and thread CPU clocks, read together at the start of a step.
+struct StepClock {
+  std::chrono::steady_clock::time_point wall;
+  double cpu = 0.0;
+
+  static double thread_cpu() {
+    timespec t{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+  }
+  static StepClock now() { return {std::chrono::steady_clock::now(), thread_cpu()}; }
+  template <int D>
+  void stop(StepMeasurement<D>& m) const {
+    m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall).count();
+    m.cpu_seconds = thread_cpu() - cpu;
+  }
 };
 
 template <int D>
@@ -83,6 +105,10 @@ void append_row(const std::vector<SeriesColumn>& layout, const StepMeasurement<D
       row.push_back(static_cast<double>(m.changes.made));
     } else if (n == schema::kContactsBroken) {
       row.push_back(static_cast<double>(m.changes.broken));
+    } else if (n == schema::kStepSeconds) {
+      row.push_back(m.seconds);
+    } else if (n == schema::kStepCpuSeconds) {
+      row.push_back(m.cpu_seconds);
     } else {
       throw std::logic_error("series_layout: no measurement for observable " + n);
     }
@@ -237,11 +263,13 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
       progress(p);
     }
     System<D>& sys = *system_holder;
+    const StepClock clock0 = StepClock::now();
     PressureRelaxResult r = prepare(sys, spec);
     note_failure(0, r);
     PairSums<D> sums = sys.evaluate_sums();
     StepMeasurement<D> m = measure(sys, sums, r);
     m.changes = {};
+    clock0.stop(m);
     predictor.last_stress_ratio = m.mechanics.stress_ratio;
     append_row(layout, m, 0.0, row);
     sink.on_step(0, row);
@@ -255,6 +283,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
   std::int64_t steps_since_report = 0;
   const auto shear_start = clock::now();
   for (std::int64_t step = start_step + 1; step <= n_steps; ++step) {
+    const StepClock step_clock = StepClock::now();
     const double old_strain = sys.config.box.strain();
     const double applied_strain = static_cast<double>(step) * spec.d_gamma;
     const double new_strain = predictor.base_strain + applied_strain;
@@ -290,6 +319,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     }
     predictor.last_stress_ratio = m.mechanics.stress_ratio;
 
+    step_clock.stop(m);
     append_row(layout, m, applied_strain, row);
     sink.on_step(step, row);
     if (spec.snapshot_at(step)) sink.on_snapshot(io::to_snapshot(sys.config, step));

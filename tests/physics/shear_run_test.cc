@@ -170,6 +170,70 @@ TEST_P(Reproducibility, SameSeedSameBitsOtherSeedOtherBits) {
 INSTANTIATE_TEST_SUITE_P(Shear, Reproducibility, ::testing::Values(2, 3),
                          [](const auto& tp) { return std::to_string(tp.param) + "d"; });
 
+// The cost columns: finite, non-negative, the preparation (step 0) costing something, and the
+// physics of the run the same bits as without them (measuring the time changes nothing else).
+TEST(StepCost, RecordedWithoutChangingThePhysics) {
+  SceneOptions o;
+  o.n = 32;
+  o.gamma_max = 0.05;
+  const std::string physics =
+      "\"stress_tensor\", \"p_tilde\", \"stress_ratio\", \"potential_energy\", \"max_force\"";
+  o.extra = "record = [" + physics + "]\n";
+  const io::SceneSpec plain = make_scene(o);
+  o.extra = "record = [" + physics + ", \"step_seconds\", \"step_cpu_seconds\"]\n";
+  const io::SceneSpec timed = make_scene(o);
+  io::MemorySink a;
+  io::MemorySink b;
+  run_scene(plain, 3, a);
+  run_scene(timed, 3, b);
+  const std::size_t c_wall = column(timed, schema::kStepSeconds);
+  const std::size_t c_cpu = column(timed, schema::kStepCpuSeconds);
+  ASSERT_EQ(c_cpu, c_wall + 1);
+  ASSERT_EQ(c_cpu + 1, b.rows.front().size());  // the last two columns
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  double total_cpu = 0.0;
+  for (std::size_t k = 0; k < a.rows.size(); ++k) {
+    const auto& row = b.rows[k];
+    EXPECT_TRUE(std::isfinite(row[c_wall]) && row[c_wall] >= 0.0) << "step " << k;
+    EXPECT_TRUE(std::isfinite(row[c_cpu]) && row[c_cpu] >= 0.0) << "step " << k;
+    total_cpu += row[c_cpu];
+    const std::vector<double> physics_part(row.begin(), row.begin() + c_wall);
+    EXPECT_TRUE(same_bits(a.rows[k], physics_part)) << "step " << k;
+  }
+  EXPECT_GT(b.rows.front()[c_wall], 0.0);  // a preparation takes a measurable time
+  EXPECT_GT(total_cpu, 0.0);
+}
+
+// Preparation keys: runs that differ only in how they shear (method, tolerances, d_gamma)
+// start from the same prepared state when prepare.* is set, bit for bit.
+TEST(PreparedState, SharedAcrossShearSettingsWhenPrepareIsSet) {
+  SceneOptions o;
+  o.n = 32;
+  o.gamma_max = 0.01;
+  const std::string prepare =
+      "[prepare]\nmethod = \"fire\"\nforce_tol = 1e-9\npressure_tol = 1e-6\n";
+  o.extra = prepare + "[relax]\nmethod = \"damped_verlet\"\nforce_tol = 1e-4\n";
+  const io::SceneSpec loose = make_scene(o);
+  o.d_gamma = 1e-4;
+  o.extra = prepare + "[relax]\nforce_tol = 1e-8\npressure_tol = 1e-4\n";
+  const io::SceneSpec tight = make_scene(o);
+  io::MemorySink a;
+  io::MemorySink b;
+  run_scene(loose, 5, a);
+  run_scene(tight, 5, b);
+  ASSERT_FALSE(a.checkpoints.empty());
+  ASSERT_FALSE(b.checkpoints.empty());
+  EXPECT_EQ(a.checkpoints.front().step, 0);
+  EXPECT_TRUE(same_bits(a.checkpoints.front().position, b.checkpoints.front().position));
+  EXPECT_TRUE(same_bits(a.checkpoints.front().box_lengths, b.checkpoints.front().box_lengths));
+  // Without the keys each prepares with its own settings: other states.
+  o.extra = "[relax]\nforce_tol = 1e-4\n";
+  const io::SceneSpec own = make_scene(o);
+  io::MemorySink c;
+  run_scene(own, 5, c);
+  EXPECT_FALSE(same_bits(c.checkpoints.front().position, b.checkpoints.front().position));
+}
+
 struct ResumeCase {
   int dimension;
   bool extrapolate;
