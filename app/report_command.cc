@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "app/command.h"
+#include "reports/accuracy_report.h"
 #include "reports/report.h"
 
 namespace po = boost::program_options;
@@ -47,6 +48,15 @@ int report_command(const std::vector<std::string>& args) {
   }
   po::notify(vm);
   reports::ReportInputs in;
+  if (!workspace.empty() && fs::exists(fs::path(workspace) / "accuracy" / "runs.csv")) {
+    // An accuracy study's workspace (data/studies/accuracy.toml): its own report.
+    const fs::path w = workspace;
+    const auto result = reports::build_accuracy_report(
+        w, out.empty() ? w / "report" : fs::path(out), vm.count("no-figures") == 0);
+    for (const auto& note : result.warnings) std::fprintf(stderr, "note: %s\n", note.c_str());
+    std::printf("%s\n", result.markdown.c_str());
+    return 0;
+  }
   if (!workspace.empty()) {
     const fs::path w = workspace;
     in.tables = tables.empty() ? w / "tables" : fs::path(tables);

@@ -20,8 +20,10 @@
 
 #include "app/command.h"
 #include "app/progress.h"
+#include "reports/accuracy_report.h"
 #include "reports/report.h"
 #include "sim/io/run_file.h"
+#include "study/accuracy.h"
 #include "study/figure_data.h"
 #include "study/study_spec.h"
 #include "study/workspace.h"
@@ -250,25 +252,28 @@ int call(Command command, std::vector<std::string> args) {
 }
 
 // After the runs: tables (analyze), figure inputs, fit, report.
-int collect(const fs::path& study_file, const fs::path& dir, const study::StudySpec& spec,
-            const std::vector<study::ManifestEntry>& entries, bool quiet) {
-  const fs::path tables = dir / "tables";
+// Analyses one folder of runs into `tables` and fits them into `fit_dir`.
+int analyze_and_fit(const fs::path& study_file, const study::StudySpec& spec,
+                    const fs::path& runs, const fs::path& tables, const fs::path& fit_dir,
+                    bool quiet) {
 #ifdef YS_HAVE_PIPELINE
   {
-    std::vector<std::string> a = {"analyze", (dir / "runs").string(), "--out", tables.string(),
-                                  "--study", study_file.string()};
+    std::vector<std::string> a = {"analyze", runs.string(), "--out", tables.string(), "--study",
+                                  study_file.string()};
     if (quiet) a.push_back("--quiet");
     if (const int rc = call(pipeline::run_analyze_command, a); rc != 0) return rc;
   }
 #else
+  (void)study_file;
+  (void)runs;
+  (void)tables;
+  (void)quiet;
   throw std::runtime_error("this build has no analysis stage (pipeline/)");
 #endif
-  study::write_figure_data(dir, entries, dir / "figdata");
 #ifdef YS_HAVE_FITS
   {
-    std::vector<std::string> a = {"fit", tables.string(), "--out", (dir / "fit").string()};
+    std::vector<std::string> a = {"fit", tables.string(), "--out", fit_dir.string()};
     if (quiet) a.push_back("--quiet");
-    // [fit] key = value in the study becomes --key value (underscores as dashes).
     for (const auto& kv : spec.fit) {
       const auto eq = kv.find('=');
       std::string key = kv.substr(4, eq - 4);  // drop "fit."
@@ -286,7 +291,44 @@ int collect(const fs::path& study_file, const fs::path& dir, const study::StudyS
     }
     if (const int rc = call(fits::run_fit_command, a); rc != 0) return rc;
   }
+#else
+  (void)spec;
+  (void)fit_dir;
 #endif
+  return 0;
+}
+
+// A study with variants: each variant analysed and fitted on its own, every run compared with
+// the reference run of its packing, and the accuracy report.
+int collect_variants(const fs::path& study_file, const fs::path& dir,
+                     const study::StudySpec& spec, bool quiet) {
+  for (const auto& v : spec.variants) {
+    if (!quiet) std::fprintf(stderr, "variant %s: analysis and fit\n", v.name.c_str());
+    if (const int rc = analyze_and_fit(study_file, spec, dir / "runs" / v.name,
+                                       dir / "tables" / v.name, dir / "fit" / v.name, quiet);
+        rc != 0) {
+      std::fprintf(stderr, "error: the analysis or fit of variant %s failed\n", v.name.c_str());
+      return rc;
+    }
+  }
+  if (!quiet) std::fprintf(stderr, "comparing every run with its reference run\n");
+  study::compare_workspace(spec, dir, dir / "accuracy");
+  const auto report = reports::build_accuracy_report(dir, dir / "report");
+  for (const auto& w : report.warnings) std::fprintf(stderr, "note: %s\n", w.c_str());
+  std::fprintf(stderr, "report: %s\n", report.markdown.c_str());
+  std::printf("%s\n", report.markdown.c_str());
+  return 0;
+}
+
+int collect(const fs::path& study_file, const fs::path& dir, const study::StudySpec& spec,
+            const std::vector<study::ManifestEntry>& entries, bool quiet) {
+  if (!spec.variants.empty()) return collect_variants(study_file, dir, spec, quiet);
+  const fs::path tables = dir / "tables";
+  if (const int rc = analyze_and_fit(study_file, spec, dir / "runs", tables, dir / "fit", quiet);
+      rc != 0) {
+    return rc;
+  }
+  study::write_figure_data(dir, entries, dir / "figdata");
   reports::ReportInputs in;
   in.title = "yieldscale report: study " + spec.name;
   in.tables = tables;

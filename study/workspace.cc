@@ -32,9 +32,10 @@ std::string read_file(const fs::path& path) {
   return s.str();
 }
 
-std::string scene_file_name(const sim::io::SceneSpec& scene) {
-  const std::string run = run_relative_path(scene, 0);    // runs/d2/p0.05/N128/seed0000.h5
-  std::string point = run.substr(5, run.rfind('/') - 5);  // d2/p0.05/N128
+std::string scene_file_name(const sim::io::SceneSpec& scene, const std::string& variant) {
+  // runs/d2/p0.05/N128/seed0000.h5 (runs/<variant>/d2/...)
+  const std::string run = run_relative_path(scene, 0, variant);
+  std::string point = run.substr(5, run.rfind('/') - 5);  // d2/p0.05/N128 (<variant>/d2/...)
   for (char& c : point) {
     if (c == '/') c = '-';
   }
@@ -76,7 +77,7 @@ std::vector<ManifestEntry> prepare_workspace(const StudySpec& spec, const fs::pa
     e.index = run.index;
     e.run_id = run.run_id;
     e.seed = run.seed;
-    e.scene_file = scene_file_name(run.scene);
+    e.scene_file = scene_file_name(run.scene, run.variant);
     e.run_file = run.relative_path;
     sim::io::SceneSpec scene = run.scene;
     scene.seed = spec.seed_start;  // one file per sweep point; the seed comes from the manifest
