@@ -17,11 +17,17 @@ constexpr double kResidualPressureFactor = 10.0;
 
 template <int D>
 RelaxResult relax_fixed_box(System<D>& system, double target_pressure,
-                            const RelaxSettings& settings) {
+                            const RelaxSettings& settings, NewtonWorkspace<D>* newton_workspace) {
   // Typical contact force p D_s^(d-1), with D_s = 1.
   const double force_tol = settings.force_tol * target_pressure;
   if (settings.method == RelaxMethod::kFire) {
     return fire_relax(system, settings.fire, force_tol, settings.max_iterations);
+  }
+  if (settings.method == RelaxMethod::kNewton) {
+    NewtonParams newton = settings.newton;
+    newton.fire = settings.fire;
+    newton.newton_below = settings.newton_below * target_pressure;
+    return newton_relax(system, newton, force_tol, settings.max_iterations, newton_workspace);
   }
   DampedVerletParams dv;
   dv.dt = settings.damped_dt;
@@ -40,8 +46,11 @@ PressureRelaxResult relax_at_pressure(System<D>& system, double target_pressure,
   double free_step = settings.max_scale_step;
   bool after_free_step = false;
   PairSums<D> sums;
+  // Newton's factorisation is kept between the relaxations of this call only (so that a run
+  // resumed at any strain step takes the same path).
+  NewtonWorkspace<D> newton_workspace;
   for (;;) {
-    const RelaxResult r = relax_fixed_box(system, target_pressure, settings);
+    const RelaxResult r = relax_fixed_box(system, target_pressure, settings, &newton_workspace);
     ++out.relaxations;
     out.iterations += r.iterations;
     out.max_force = r.max_force;
@@ -86,8 +95,10 @@ PressureRelaxResult relax_at_pressure(System<D>& system, double target_pressure,
   return out;
 }
 
-template RelaxResult relax_fixed_box<2>(System<2>&, double, const RelaxSettings&);
-template RelaxResult relax_fixed_box<3>(System<3>&, double, const RelaxSettings&);
+template RelaxResult relax_fixed_box<2>(System<2>&, double, const RelaxSettings&,
+                                        NewtonWorkspace<2>*);
+template RelaxResult relax_fixed_box<3>(System<3>&, double, const RelaxSettings&,
+                                        NewtonWorkspace<3>*);
 template PressureRelaxResult relax_at_pressure<2>(System<2>&, double, const RelaxSettings&,
                                                   PairSums<2>*);
 template PressureRelaxResult relax_at_pressure<3>(System<3>&, double, const RelaxSettings&,

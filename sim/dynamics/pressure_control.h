@@ -17,13 +17,14 @@
 
 #include "sim/dynamics/damped_verlet.h"
 #include "sim/dynamics/fire.h"
+#include "sim/dynamics/newton.h"
 #include "sim/dynamics/relax_result.h"
 #include "sim/dynamics/system.h"
 #include "sim/interaction/forces.h"
 
 namespace sim {
 
-enum class RelaxMethod { kFire, kDampedVerlet };
+enum class RelaxMethod { kFire, kDampedVerlet, kNewton };
 
 struct RelaxSettings {
   RelaxMethod method = RelaxMethod::kFire;
@@ -36,6 +37,9 @@ struct RelaxSettings {
   double damping = 5.0;  // B = damping sqrt(M p D_s^(d-2))
   double damped_dt = 0.1;
   double large_mass = 1.0;  // M, the mass of a large grain
+  NewtonParams newton;      // newton.fire is replaced by `fire`, newton_below by the one below
+  // Newton only once the largest force is below newton_below p D_s^(d-1) (FIRE before).
+  double newton_below = 1.0;
 };
 
 struct PressureRelaxResult {
@@ -56,9 +60,11 @@ template <int D>
 PressureRelaxResult relax_at_pressure(System<D>& system, double target_pressure,
                                       const RelaxSettings& settings, PairSums<D>* sums);
 
-// One relaxation at fixed box with the configured method.
+// One relaxation at fixed box with the configured method. newton_workspace (may be null) keeps
+// Newton's factorisation between the relaxations of one relax_at_pressure.
 template <int D>
 RelaxResult relax_fixed_box(System<D>& system, double target_pressure,
-                            const RelaxSettings& settings);
+                            const RelaxSettings& settings,
+                            NewtonWorkspace<D>* newton_workspace = nullptr);
 
 }  // namespace sim

@@ -345,7 +345,7 @@ std::string closest(std::string_view name, const Candidates& candidates) {
   return best;
 }
 
-constexpr std::array<std::string_view, 2> kMethodNames = {"fire", "damped_verlet"};
+constexpr std::array<std::string_view, 3> kMethodNames = {"fire", "damped_verlet", "newton"};
 
 // "did you mean ...? " for a near miss, then the allowed names.
 template <class Names>
@@ -514,6 +514,7 @@ void check_observable_name(std::string_view key, std::string_view name, const Di
 std::optional<RelaxMethod> method_from_name(std::string_view name) {
   if (name == "fire") return RelaxMethod::kFire;
   if (name == "damped_verlet") return RelaxMethod::kDampedVerlet;
+  if (name == "newton") return RelaxMethod::kNewton;
   return std::nullopt;
 }
 
@@ -949,6 +950,8 @@ std::string_view to_string(RelaxMethod method) {
       return "fire";
     case RelaxMethod::kDampedVerlet:
       return "damped_verlet";
+    case RelaxMethod::kNewton:
+      return "newton";
   }
   return "unknown";
 }

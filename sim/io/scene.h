@@ -58,9 +58,9 @@ struct ParticlesSpec {
   bool operator==(const ParticlesSpec&) const = default;
 };
 
-enum class RelaxMethod { kFire, kDampedVerlet };
+enum class RelaxMethod { kFire, kDampedVerlet, kNewton };
 
-// The scene spelling: "fire" or "damped_verlet".
+// The scene spelling: "fire", "damped_verlet" or "newton".
 std::string_view to_string(RelaxMethod method);
 
 // Preparation: random placement at phi_start, then compression to the target p~.

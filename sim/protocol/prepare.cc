@@ -1,5 +1,6 @@
 #include "sim/protocol/prepare.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace sim {
@@ -29,7 +30,15 @@ Configuration<D> random_placement(int n, double size_ratio, double phi, std::uin
 namespace {
 
 RelaxMethod dynamics_method(io::RelaxMethod method) {
-  return method == io::RelaxMethod::kFire ? RelaxMethod::kFire : RelaxMethod::kDampedVerlet;
+  switch (method) {
+    case io::RelaxMethod::kFire:
+      return RelaxMethod::kFire;
+    case io::RelaxMethod::kDampedVerlet:
+      return RelaxMethod::kDampedVerlet;
+    case io::RelaxMethod::kNewton:
+      return RelaxMethod::kNewton;
+  }
+  return RelaxMethod::kFire;
 }
 
 }  // namespace
@@ -72,7 +81,25 @@ PressureRelaxResult prepare(System<D>& system, const io::SceneSpec& spec) {
   s.pressure_tol = spec.prepare.pressure_tol;
   s.max_rescales = spec.prepare.max_rescales;
   s.max_scale_step = 1e-2;
-  return relax_at_pressure<D>(system, spec.particles.stiffness * spec.p_tilde, s, nullptr);
+  const double p_target = spec.particles.stiffness * spec.p_tilde;
+  if (s.method != RelaxMethod::kNewton) return relax_at_pressure<D>(system, p_target, s, nullptr);
+  // Newton needs a rigid contact network near equilibrium, which the compression from a random
+  // placement reaches only at its end: FIRE compresses to the target pressure at a force
+  // tolerance kNewtonHandover times looser, then Newton finishes.
+  constexpr double kNewtonHandover = 100.0;
+  RelaxSettings coarse = s;
+  coarse.method = RelaxMethod::kFire;
+  coarse.force_tol = kNewtonHandover * s.force_tol;
+  const PressureRelaxResult first = relax_at_pressure<D>(system, p_target, coarse, nullptr);
+  if (!first.converged) return first;
+  s.max_rescales = std::max(1, s.max_rescales - first.rescales);
+  PressureRelaxResult out = relax_at_pressure<D>(system, p_target, s, nullptr);
+  out.rescales += first.rescales;
+  out.relaxations += first.relaxations;
+  out.iterations += first.iterations;
+  out.force_evaluations += first.force_evaluations;
+  out.scale *= first.scale;
+  return out;
 }
 
 template Configuration<2> random_placement<2>(int, double, double, std::uint64_t);

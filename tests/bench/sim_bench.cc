@@ -1,15 +1,18 @@
 // Simulator benchmarks: the force kernel (ns per particle per evaluation) and whole strain
 // steps (wall time and force evaluations per step) for 2D N=1024 and 3D N=512 at p~ = 0.05 and
-// 1e-3, with FIRE and damped Verlet, with and without contact recording.
+// 1e-3, with FIRE, damped Verlet and Newton, with and without contact recording; and FIRE next to
+// Newton at the tight tolerance of tests/bench/lammps_compare.sh (force_tol 6.25e-9).
 //
 // Packings are prepared once per (d, N, p~) and cached for the process; the strain-step
 // benchmarks resume the shear protocol from the prepared state, so each iteration is a block of
 // real strain steps (affine step, prediction, relaxation at fixed pressure, measurement).
 #include <benchmark/benchmark.h>
 
+#include <cstdio>
 #include <map>
 #include <tuple>
 
+#include "sim/dynamics/newton.h"
 #include "sim/dynamics/system.h"
 #include "sim/io/convert.h"
 #include "sim/io/event_sink.h"
@@ -19,9 +22,14 @@
 
 namespace {
 
+const char* const kMethods[] = {"fire", "damped_verlet", "newton"};
+
 sim::io::SceneSpec bench_scene(int d, int n, double p_tilde, const std::string& method,
-                               bool contacts, std::int64_t steps) {
+                               bool contacts, std::int64_t steps, double force_tol = 1e-6) {
+  char tol[64];
+  std::snprintf(tol, sizeof tol, "relax.force_tol=%.17g", force_tol);
   std::vector<std::string> overrides = {"relax.method=" + method,
+                                        tol,
                                         "gamma_max=" + std::to_string(steps * 1e-4),
                                         "d_gamma=1e-4",
                                         "output.flush_every=1000000",
@@ -76,10 +84,10 @@ template <int D>
 void BM_StrainStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
-  const std::string method = state.range(2) == 0 ? "fire" : "damped_verlet";
+  const std::string method = kMethods[state.range(2)];
   const bool contacts = state.range(3) != 0;
   // The paper's damped dynamics needs 10-100x the force evaluations of FIRE: fewer steps.
-  const std::int64_t kSteps = method == "fire" ? 20 : 5;
+  const std::int64_t kSteps = method == "damped_verlet" ? 5 : 20;
   const auto& ck = prepared(D, n, p_tilde);
   auto spec = bench_scene(D, n, p_tilde, method, contacts, kSteps);
   long long evals = 0;
@@ -95,23 +103,98 @@ void BM_StrainStep(benchmark::State& state) {
   state.counters["evals_per_step"] = static_cast<double>(evals) / steps;
 }
 
+// One Newton step's linear algebra on a prepared packing: assembly of H, the symbolic analysis
+// (AMD ordering) and the numeric LDL^T factorisation (range(2): 0, 1, 2).
+template <int D>
+void BM_NewtonAlgebra(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  const int part = static_cast<int>(state.range(2));
+  const auto& ck = prepared(D, n, p_tilde);
+  auto spec = bench_scene(D, n, p_tilde, "newton", false, 0);
+  sim::io::Snapshot snap;
+  snap.dimension = D;
+  snap.box_lengths = ck.box_lengths;
+  snap.strain = ck.strain;
+  snap.position = ck.position;
+  snap.diameter = sim::bidisperse_diameters(n, 1.4);
+  auto system = sim::make_system<D>(spec, sim::io::to_configuration<D>(snap));
+  sim::NewtonWorkspace<D> ws;
+  ws.hessian.assemble(system.config, system.list, 1.0, 1e-10, true);
+  ws.solver.analyzePattern(ws.hessian.lower());
+  ws.solver.factorize(ws.hessian.lower());
+  for (auto _ : state) {
+    if (part == 0) {
+      benchmark::DoNotOptimize(ws.hessian.assemble(system.config, system.list, 1.0, 1e-10, true));
+    } else if (part == 1) {
+      ws.solver.analyzePattern(ws.hessian.lower());
+    } else {
+      ws.solver.factorize(ws.hessian.lower());
+    }
+  }
+  state.counters["dofs"] = static_cast<double>(D * n);
+  state.counters["nnz_H_lower"] = static_cast<double>(ws.hessian.lower().nonZeros());
+  state.counters["nnz_L"] = static_cast<double>(ws.solver.matrixL().nestedExpression().nonZeros());
+}
+
+// FIRE or Newton at force_tol 6.25e-9 (lammps_compare.sh's matched tolerance), from the same
+// prepared packing, no contact recording.
+template <int D>
+void BM_StrainStepMatched(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  const std::string method = state.range(2) == 0 ? "fire" : "newton";
+  const std::int64_t kSteps = 20;
+  const auto& ck = prepared(D, n, p_tilde);
+  auto spec = bench_scene(D, n, p_tilde, method, false, kSteps, 6.25e-9);
+  long long evals = 0;
+  for (auto _ : state) {
+    sim::io::MemorySink sink;
+    auto summary = sim::run_scene(spec, 1, sink, &ck);
+    evals += summary.force_evaluations;
+  }
+  const double steps = static_cast<double>(kSteps) * static_cast<double>(state.iterations());
+  state.counters["per_step"] =
+      benchmark::Counter(steps, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["evals_per_step"] = static_cast<double>(evals) / steps;
+}
+
 void ForceArgs(benchmark::internal::Benchmark* b, int n) {
   b->Args({n, 0})->Args({n, 1})->ArgNames({"N", "p_low"})->Unit(benchmark::kMicrosecond);
 }
 
 void StepArgs(benchmark::internal::Benchmark* b, int n) {
   for (int p : {0, 1}) {
-    for (int method : {0, 1}) {
+    for (int method : {0, 1, 2}) {
       for (int contacts : {0, 1}) b->Args({n, p, method, contacts});
     }
   }
-  b->ArgNames({"N", "p_low", "damped", "contacts"})->Unit(benchmark::kMillisecond);
+  // method: 0 FIRE, 1 damped Verlet, 2 Newton.
+  b->ArgNames({"N", "p_low", "method", "contacts"})->Unit(benchmark::kMillisecond);
+}
+
+void MatchedArgs(benchmark::internal::Benchmark* b, int n) {
+  for (int p : {0, 1}) {
+    for (int method : {0, 1}) b->Args({n, p, method});
+  }
+  // newton: 0 FIRE, 1 Newton.
+  b->ArgNames({"N", "p_low", "newton"})->Unit(benchmark::kMillisecond);
 }
 
 BENCHMARK(BM_Forces<2>)->Apply([](auto* b) { ForceArgs(b, 1024); });
 BENCHMARK(BM_Forces<3>)->Apply([](auto* b) { ForceArgs(b, 512); });
 BENCHMARK(BM_StrainStep<2>)->Apply([](auto* b) { StepArgs(b, 1024); }) -> Iterations(3);
 BENCHMARK(BM_StrainStep<3>)->Apply([](auto* b) { StepArgs(b, 512); }) -> Iterations(3);
+BENCHMARK(BM_NewtonAlgebra<2>)
+    ->ArgsProduct({{1024}, {0, 1}, {0, 1, 2}})
+    ->ArgNames({"N", "p_low", "part"})
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_NewtonAlgebra<3>)
+    ->ArgsProduct({{512}, {0, 1}, {0, 1, 2}})
+    ->ArgNames({"N", "p_low", "part"})
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StrainStepMatched<2>)->Apply([](auto* b) { MatchedArgs(b, 1024); }) -> Iterations(3);
+BENCHMARK(BM_StrainStepMatched<3>)->Apply([](auto* b) { MatchedArgs(b, 512); }) -> Iterations(3);
 
 }  // namespace
 

@@ -255,8 +255,8 @@ std::vector<BadScene> bad_scenes() {
       {"PhiStartZero", m + "[prepare]\nphi_start = 0.0\n", "prepare.phi_start", "in (0, 1)"},
       {"PhiStartOne", m + "[prepare]\nphi_start = 1.0\n", "prepare.phi_start", "in (0, 1)"},
       {"PrepareRescalesZero", m + "[prepare]\nmax_rescales = 0\n", "prepare.max_rescales", ">= 1"},
-      {"MethodUnknown", m + "[relax]\nmethod = \"newton\"\n", "relax.method",
-       "unknown method \"newton\"; allowed: fire, damped_verlet"},
+      {"MethodUnknown", m + "[relax]\nmethod = \"lbfgs\"\n", "relax.method",
+       "unknown method \"lbfgs\"; allowed: fire, damped_verlet, newton"},
       {"MethodTypo", m + "[relax]\nmethod = \"Fire\"\n", "relax.method", "did you mean \"fire\"?"},
       {"ForceTolZero", m + "[relax]\nforce_tol = 0.0\n", "relax.force_tol", "> 0"},
       {"PressureTolNegative", m + "[relax]\npressure_tol = -5e-3\n", "relax.pressure_tol", "> 0"},
@@ -386,7 +386,7 @@ TEST(SceneOverrides, BadValuesFailAsInAFileAndPointAtTheOverride) {
   EXPECT_NE(std::string(e.what()).find("override 'relax.fire.dt=-1'"), std::string::npos)
       << e.what();
 
-  e = error_of([] { parse_scene(kMinimal2d, {"relax.method=newton"}, "s.toml"); });
+  e = error_of([] { parse_scene(kMinimal2d, {"relax.method=lbfgs"}, "s.toml"); });
   EXPECT_EQ(e.key(), "relax.method");
 
   e = error_of([] { parse_scene(kMinimal2d, {"record=pressure,bogus"}, "s.toml"); });
@@ -605,6 +605,7 @@ TEST(SceneValidate, AcceptsParsedAndRejectsBadStructs) {
 TEST(SceneMethod, Names) {
   EXPECT_EQ(to_string(RelaxMethod::kFire), "fire");
   EXPECT_EQ(to_string(RelaxMethod::kDampedVerlet), "damped_verlet");
+  EXPECT_EQ(to_string(RelaxMethod::kNewton), "newton");
 }
 
 // ---------------------------------------------------------------------------------------------

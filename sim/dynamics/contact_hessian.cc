@@ -1,0 +1,154 @@
+#include "sim/dynamics/contact_hessian.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+
+#include "sim/interaction/pair_loop.h"
+
+namespace sim {
+
+// Column (p, b) of the lower triangle holds rows D p + b .. D p + D - 1 (the diagonal block),
+// then D rows for each neighbor q > p in increasing q: the off-diagonal block H_qp.
+template <int D>
+void ContactHessian<D>::build_pattern(int n) {
+  first_.assign(static_cast<std::size_t>(n) + 1, 0);
+  for (const auto& [p, q] : keys_) ++first_[p + 1];
+  for (int p = 0; p < n; ++p) first_[p + 1] += first_[p];
+  const int dofs = D * n;
+  long long nnz = 0;
+  for (int p = 0; p < n; ++p) {
+    const int upper = first_[p + 1] - first_[p];
+    for (int b = 0; b < D; ++b) nnz += (D - b) + D * upper;
+  }
+  matrix_.resize(dofs, dofs);
+  matrix_.resizeNonZeros(static_cast<Eigen::Index>(nnz));
+  int* outer = matrix_.outerIndexPtr();
+  int* inner = matrix_.innerIndexPtr();
+  int k = 0;
+  for (int p = 0; p < n; ++p) {
+    for (int b = 0; b < D; ++b) {
+      outer[D * p + b] = k;
+      for (int a = b; a < D; ++a) inner[k++] = D * p + a;
+      for (int e = first_[p]; e < first_[p + 1]; ++e) {
+        const int q = static_cast<int>(keys_[e].second);
+        for (int a = 0; a < D; ++a) inner[k++] = D * q + a;
+      }
+    }
+  }
+  outer[dofs] = k;
+  assert(k == nnz);
+}
+
+// Iterative removal of particles with fewer than D + 1 touching pairs.
+template <int D>
+void ContactHessian<D>::find_rattlers(int n) {
+  degree_.assign(n, 0);
+  for (const auto& c : contacts_) {
+    ++degree_[c.p];
+    ++degree_[c.q];
+  }
+  adjacency_start_.assign(static_cast<std::size_t>(n) + 1, 0);
+  for (int i = 0; i < n; ++i) adjacency_start_[i + 1] = adjacency_start_[i] + degree_[i];
+  adjacency_.resize(static_cast<std::size_t>(adjacency_start_[n]));
+  {
+    std::vector<int> cursor(adjacency_start_.begin(), adjacency_start_.end() - 1);
+    for (const auto& c : contacts_) {
+      adjacency_[cursor[c.p]++] = c.q;
+      adjacency_[cursor[c.q]++] = c.p;
+    }
+  }
+  rattler_.assign(n, 0);
+  queue_.clear();
+  for (int i = 0; i < n; ++i) {
+    if (degree_[i] < D + 1) {
+      rattler_[i] = 1;
+      queue_.push_back(static_cast<std::uint32_t>(i));
+    }
+  }
+  for (std::size_t head = 0; head < queue_.size(); ++head) {
+    const std::uint32_t i = queue_[head];
+    for (int e = adjacency_start_[i]; e < adjacency_start_[i + 1]; ++e) {
+      const std::uint32_t j = adjacency_[e];
+      if (rattler_[j]) continue;
+      if (--degree_[j] < D + 1) {
+        rattler_[j] = 1;
+        queue_.push_back(j);
+      }
+    }
+  }
+  rattlers_ = static_cast<int>(queue_.size());
+}
+
+template <int D>
+bool ContactHessian<D>::assemble(const Configuration<D>& c, const NeighborList<D>& list,
+                                 double stiffness, double shift, bool stabilize_rattlers) {
+  const int n = c.size();
+  contacts_.clear();
+  for_each_touching_pair(
+      c, list, [&](std::uint32_t i, std::uint32_t j, const Vec<D>& d, double r2, double sigma) {
+        if (i == j) return;
+        const double r = std::sqrt(r2);
+        if (i < j) {
+          contacts_.push_back({i, j, d, r, sigma});
+        } else {
+          contacts_.push_back({j, i, -d, r, sigma});
+        }
+      });
+
+  new_keys_.clear();
+  new_keys_.reserve(contacts_.size());
+  for (const auto& ct : contacts_) new_keys_.emplace_back(ct.p, ct.q);
+  std::sort(new_keys_.begin(), new_keys_.end());
+  new_keys_.erase(std::unique(new_keys_.begin(), new_keys_.end()), new_keys_.end());
+  const bool changed = size_ != n || new_keys_ != keys_;
+  if (changed) {
+    keys_.swap(new_keys_);
+    size_ = n;
+    build_pattern(n);
+  }
+
+  if (stabilize_rattlers) {
+    find_rattlers(n);
+  } else {
+    rattler_.assign(n, 0);
+    rattlers_ = 0;
+  }
+
+  double* value = matrix_.valuePtr();
+  const int* outer = matrix_.outerIndexPtr();
+  std::fill(value, value + matrix_.nonZeros(), 0.0);
+  for (int p = 0; p < n; ++p) {
+    for (int b = 0; b < D; ++b) value[outer[D * p + b]] = shift;
+  }
+  for (const auto& ct : contacts_) {
+    const Vec<D> u = ct.d / ct.r;
+    Mat<D> k = stiffness * u * u.transpose();
+    if (!rattler_[ct.p] && !rattler_[ct.q]) {
+      const double tangential = stiffness * (ct.sigma - ct.r) / ct.r;
+      k -= tangential * (Mat<D>::Identity() - u * u.transpose());
+    }
+    const auto begin = keys_.begin() + first_[ct.p];
+    const auto end = keys_.begin() + first_[ct.p + 1];
+    const int e =
+        static_cast<int>(std::lower_bound(begin, end, std::make_pair(ct.p, ct.q)) - keys_.begin());
+    assert(e < first_[ct.p + 1] && keys_[e].second == ct.q);
+    const int rank = e - first_[ct.p];
+    for (int b = 0; b < D; ++b) {
+      const int col_p = outer[D * ct.p + b];
+      const int col_q = outer[D * ct.q + b];
+      for (int a = b; a < D; ++a) {
+        value[col_p + (a - b)] += k(a, b);
+        value[col_q + (a - b)] += k(a, b);
+      }
+      const int off = col_p + (D - b) + D * rank;
+      for (int a = 0; a < D; ++a) value[off + a] -= k(a, b);
+    }
+  }
+  return changed;
+}
+
+template class ContactHessian<2>;
+template class ContactHessian<3>;
+
+}  // namespace sim

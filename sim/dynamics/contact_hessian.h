@@ -1,0 +1,83 @@
+// ContactHessian: the sparse Hessian of the harmonic contact energy, for Newton relaxation.
+//
+//   U = (K/2) sum_c (sigma_c - r_c)^2 over touching pairs c = (i, j), d = x_i - x_j, r = |d|,
+//   n = d / r. Per contact, with delta = sigma - r (the overlap),
+//     k_c = d^2 U_c / dd dd^T = K n n^T - K (delta / r) (I - n n^T),
+//   and H_ii += k_c, H_jj += k_c, H_ij = H_ji -= k_c (the second term, the stress term, is
+//   negative: a compressed contact softens the transverse direction).
+//
+// What it is for: assembling H + shift I (D N square, the lower triangle of a column-major
+// Eigen::SparseMatrix) at the current positions, with a sparsity pattern that is kept while the
+// set of touching pairs does not change, so that a sparse factorisation can keep its symbolic
+// analysis. What it does not do: solve, or decide anything about the relaxation.
+//
+// Rattlers (with `stabilize_rattlers`): particles left with fewer than D + 1 touching pairs after
+// iterative removal carry no load; a transient overlap of such a particle makes its stress term
+// a negative eigenvalue of H that is not an instability of the packing. For every contact with a
+// rattler the stress term is dropped (k_c = K n n^T, positive semi-definite), so that a negative
+// pivot of the factorisation means an unstable contact network. Contacts among the remaining
+// (backbone) particles keep the exact Hessian.
+//
+// Self-pairs (a particle touching its own image in a tiny box) contribute nothing: their four
+// blocks cancel. Several images of one pair add into the same blocks.
+#pragma once
+
+#include <Eigen/SparseCore>
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "sim/geometry/configuration.h"
+#include "sim/geometry/neighbor_list.h"
+#include "sim/geometry/vec.h"
+
+namespace sim {
+
+template <int D>
+class ContactHessian {
+ public:
+  using Matrix = Eigen::SparseMatrix<double>;  // column-major, int indices
+
+  // Assembles the lower triangle of H + shift I at the current positions (stiffness K, shift in
+  // K). Returns true if the sparsity pattern changed since the previous call (or on the first).
+  bool assemble(const Configuration<D>& c, const NeighborList<D>& list, double stiffness,
+                double shift, bool stabilize_rattlers);
+
+  // Lower triangle of H + shift I, D N square; dof a of particle i is row D i + a.
+  const Matrix& lower() const { return matrix_; }
+
+  // Particles counted as rattlers by the last assemble (0 without stabilize_rattlers).
+  int rattlers() const { return rattlers_; }
+  // Touching pairs (with images, without self-pairs) seen by the last assemble.
+  std::size_t contacts() const { return contacts_.size(); }
+
+ private:
+  struct Contact {
+    std::uint32_t p;  // smaller index
+    std::uint32_t q;  // larger index
+    Vec<D> d;
+    double r;
+    double sigma;
+  };
+
+  void build_pattern(int n);
+  void find_rattlers(int n);
+
+  std::vector<Contact> contacts_;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> keys_;      // sorted unique (p, q)
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> new_keys_;  // scratch
+  std::vector<int> first_;     // keys_ of particle p: [first_[p], first_[p + 1])
+  std::vector<char> rattler_;  // per particle
+  std::vector<int> degree_;
+  std::vector<int> adjacency_start_;
+  std::vector<std::uint32_t> adjacency_;
+  std::vector<std::uint32_t> queue_;
+  int rattlers_ = 0;
+  int size_ = -1;
+  Matrix matrix_;
+};
+
+extern template class ContactHessian<2>;
+extern template class ContactHessian<3>;
+
+}  // namespace sim

@@ -1,0 +1,260 @@
+#include "sim/dynamics/newton.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+namespace sim {
+
+namespace {
+
+// Armijo constant of the line search: accept when the energy falls by this fraction of the
+// decrease the linear model predicts.
+constexpr double kArmijo = 1e-4;
+// The energy is a sum of pair terms, each with a relative round-off ~1e-16 times a few: a change
+// below 1e-12 of the energy is round-off (as in tests/physics), and then the largest force
+// decides.
+constexpr double kEnergyRoundoff = 1e-12;
+
+std::string short_number(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.3g", v);
+  return buffer;
+}
+
+enum class PhaseEnd { kConverged, kFallback, kIterationLimit };
+
+struct Phase {
+  PhaseEnd end = PhaseEnd::kIterationLimit;
+  long long steps = 0;
+  std::string why;
+};
+
+// Newton steps from the current state until the largest force is below force_tol. On entry
+// system.force holds the forces at the current positions, energy and fmax their energy and
+// largest force; on return they describe the final state.
+template <int D>
+Phase newton_phase(System<D>& system, const NewtonParams& params, double force_tol,
+                   long long budget, NewtonWorkspace<D>& ws, double& energy, double& fmax) {
+  Phase phase;
+  auto& x = system.config.position;
+  const std::size_t n = x.size();
+  const int dofs = static_cast<int>(D * n);
+  const double stiffness = system.contact.stiffness();
+  bool refactor = !ws.factored;
+  int stalls = 0;
+  double damping = 0.0;  // Levenberg-Marquardt shift on top of params.shift, in K
+  int damped_steps = 0;
+  auto stop = [&](PhaseEnd end, std::string why) {
+    phase.end = end;
+    phase.why = std::move(why);
+    return phase;
+  };
+  while (!(fmax < force_tol)) {
+    if (phase.steps >= budget) return stop(PhaseEnd::kIterationLimit, "iteration limit reached");
+    ++phase.steps;
+    ++ws.newton_steps;
+    bool fresh = false;
+    if (refactor || !ws.factored) {
+      ws.factored = false;
+      const bool changed =
+          ws.hessian.assemble(system.config, system.list, stiffness,
+                              (params.shift + damping) * stiffness, /*stabilize_rattlers=*/true);
+      if (changed || !ws.analyzed) {
+        ws.solver.analyzePattern(ws.hessian.lower());
+        ws.analyzed = true;
+        ++ws.analyses;
+      }
+      ws.solver.factorize(ws.hessian.lower());
+      ++ws.factorizations;
+      if (ws.solver.info() != Eigen::Success) {
+        return stop(PhaseEnd::kFallback,
+                    "factorisation failed at newton step " + std::to_string(phase.steps));
+      }
+      const auto& pivots = ws.solver.vectorD();
+      long long negative = 0;
+      for (Eigen::Index k = 0; k < pivots.size(); ++k) negative += !(pivots[k] > 0.0);
+      if (negative > 0) {
+        // Not positive definite: raise the Levenberg-Marquardt shift and refactorise.
+        damping = damping == 0.0 ? params.damping_start : 10.0 * damping;
+        if (damping > params.damping_max || ++damped_steps > params.max_damped_steps) {
+          return stop(PhaseEnd::kFallback,
+                      "Hessian not positive definite (" + std::to_string(negative) +
+                          " non-positive pivots) at newton step " + std::to_string(phase.steps));
+        }
+        refactor = true;
+        continue;
+      }
+      ws.factored = true;
+      fresh = true;
+    }
+
+    // Right-hand side: the forces without their mean (zero up to round-off).
+    Vec<D> mean = Vec<D>::Zero();
+    for (const auto& f : system.force) mean += f;
+    mean /= static_cast<double>(n);
+    ws.rhs.resize(dofs);
+    for (std::size_t i = 0; i < n; ++i) {
+      for (int a = 0; a < D; ++a) ws.rhs[D * i + a] = system.force[i][a] - mean[a];
+    }
+    ws.step = ws.solver.solve(ws.rhs);
+    double slope = 0.0;  // F . dx: the energy decrease the linear model predicts per unit step
+    double step2 = 0.0;  // largest |dx_i|^2
+    for (std::size_t i = 0; i < n; ++i) {
+      double s2 = 0.0;
+      for (int a = 0; a < D; ++a) {
+        slope += system.force[i][a] * ws.step[D * i + a];
+        s2 += ws.step[D * i + a] * ws.step[D * i + a];
+      }
+      step2 = std::max(step2, s2);
+    }
+    const double step_max = std::sqrt(step2);
+    if (!(slope > 0.0) || !std::isfinite(step_max)) {
+      if (!fresh) {
+        refactor = true;
+        continue;
+      }
+      return stop(PhaseEnd::kFallback,
+                  "not a descent direction at newton step " + std::to_string(phase.steps));
+    }
+
+    // Backtracking line search from x0 along dx, at most max_step per particle.
+    ws.start_position = x;
+    ws.start_force = system.force;
+    const double energy0 = energy;
+    const double fmax0 = fmax;
+    double alpha = std::min(1.0, params.max_step / step_max);
+    double applied = 0.0;
+    bool accepted = false;
+    for (int tries = 0; tries <= params.max_backtracks; ++tries) {
+      for (std::size_t i = 0; i < n; ++i) {
+        for (int a = 0; a < D; ++a) x[i][a] = ws.start_position[i][a] + alpha * ws.step[D * i + a];
+      }
+      system.note_moved(std::abs(alpha - applied) * step_max);
+      applied = alpha;
+      const PairSums<D> sums = system.evaluate_sums();
+      const double f_trial = system.max_force();
+      const double e_trial = sums.energy;
+      if (std::isfinite(e_trial) && std::isfinite(f_trial) &&
+          (e_trial <= energy0 - kArmijo * alpha * slope ||
+           (e_trial <= energy0 + kEnergyRoundoff * std::abs(energy0) && f_trial < fmax0))) {
+        energy = e_trial;
+        fmax = f_trial;
+        accepted = true;
+        break;
+      }
+      alpha *= 0.5;
+    }
+    if (!accepted) {
+      x = ws.start_position;
+      system.note_moved(applied * step_max);
+      system.force = ws.start_force;
+      if (!fresh) {
+        refactor = true;
+        continue;
+      }
+      return stop(PhaseEnd::kFallback,
+                  "line search failed at newton step " + std::to_string(phase.steps));
+    }
+    const double ratio = fmax / fmax0;
+    refactor = !(ratio <= params.reuse_ratio) || alpha < 1.0;
+    if (damping > 0.0) {
+      // A shifted step: lower the shift toward the Newton step. Such steps do not count as
+      // stalls but are limited in number.
+      damping = damping < 1e-3 * params.damping_start ? 0.0 : 0.1 * damping;
+      refactor = true;
+      if (++damped_steps > params.max_damped_steps) {
+        return stop(PhaseEnd::kFallback, "no convergence after " + std::to_string(damped_steps) +
+                                             " shifted newton steps");
+      }
+      continue;
+    }
+    if (!(ratio <= params.stall_ratio) && ++stalls > params.max_stalls) {
+      return stop(PhaseEnd::kFallback, "no progress after " + std::to_string(phase.steps) +
+                                           " newton steps (largest force " + short_number(fmax) +
+                                           ")");
+    }
+  }
+  return stop(PhaseEnd::kConverged, "");
+}
+
+}  // namespace
+
+template <int D>
+RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double force_tol,
+                         long long max_iterations, NewtonWorkspace<D>* workspace) {
+  NewtonWorkspace<D> local;
+  NewtonWorkspace<D>& ws = workspace ? *workspace : local;
+  RelaxResult result;
+  const long long evals_before = system.force_evaluations;
+  long long iterations = 0;
+  std::string story;
+  double fmax = 0.0;
+  double energy = 0.0;
+
+  auto finish = [&](bool converged, const std::string& reason) {
+    result.converged = converged;
+    result.iterations = iterations;
+    result.max_force = fmax;
+    result.force_evaluations = system.force_evaluations - evals_before;
+    result.reason = story.empty() ? reason : story + "; " + reason;
+    return result;
+  };
+  auto add = [&](const std::string& what) { story += (story.empty() ? "" : "; ") + what; };
+  // FIRE from the current state to `tol`; false if it failed (the reason is then in story).
+  auto fire = [&](double tol, const char* label) {
+    const RelaxResult r = fire_relax(system, params.fire, tol, max_iterations - iterations);
+    iterations += r.iterations;
+    fmax = r.max_force;
+    if (!r.converged) {
+      add(std::string(label) + ": FIRE stopped: " + r.reason);
+      return false;
+    }
+    add(std::string(label) + ": FIRE to " + short_number(tol) + " in " +
+        std::to_string(r.iterations) + " iterations");
+    return true;
+  };
+  auto measure = [&]() {
+    energy = system.evaluate_sums().energy;
+    fmax = system.max_force();
+  };
+
+  measure();
+  if (!std::isfinite(fmax)) return finish(false, "non-finite force");
+  if (fmax < force_tol) return finish(true, "force below tolerance");
+  if (!(fmax < params.newton_below)) {
+    if (!fire(std::max(force_tol, params.newton_below), "far from equilibrium")) {
+      return finish(false, "not converged");
+    }
+    if (fmax < force_tol) return finish(true, "converged");
+    measure();
+  }
+
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    const Phase phase =
+        newton_phase(system, params, force_tol, max_iterations - iterations, ws, energy, fmax);
+    iterations += phase.steps;
+    if (phase.end == PhaseEnd::kConverged) {
+      return finish(true, "newton converged in " + std::to_string(phase.steps) + " steps");
+    }
+    if (phase.end == PhaseEnd::kIterationLimit) return finish(false, "iteration limit reached");
+    ++ws.fallbacks;
+    ws.factored = false;
+    const double tol =
+        attempt == 0 ? std::max(force_tol, params.refine_factor * force_tol) : force_tol;
+    if (!fire(tol, ("fell back to FIRE (" + phase.why + ")").c_str())) {
+      return finish(false, "not converged");
+    }
+    if (fmax < force_tol) return finish(true, "converged");
+    measure();
+  }
+  return finish(fmax < force_tol, fmax < force_tol ? "converged" : "not converged");
+}
+
+template RelaxResult newton_relax<2>(System<2>&, const NewtonParams&, double, long long,
+                                     NewtonWorkspace<2>*);
+template RelaxResult newton_relax<3>(System<3>&, const NewtonParams&, double, long long,
+                                     NewtonWorkspace<3>*);
+
+}  // namespace sim

@@ -1,0 +1,103 @@
+// Newton relaxation at fixed box, with FIRE where Newton does not apply.
+//
+// Between plastic events the response of a jammed packing is nearly linear, so Newton's method
+// on the contact energy converges in a few steps where FIRE needs hundreds. Each step solves
+//   (H + lambda I) dx = F - <F>,
+// H the contact Hessian (ContactHessian, rattlers' stress terms dropped), lambda = shift * K a
+// tiny shift that makes the zero modes (global translations, contact-free rattlers) harmless,
+// and <F> the mean force (zero up to round-off: removed so the translations get no step), with
+// Eigen's SimplicialLDLT (AMD ordering; the symbolic analysis is kept while the set of touching
+// pairs is unchanged). dx is capped so that no particle moves more than max_step, then a
+// backtracking line search on the energy accepts the step (Armijo, or, where the energy change is
+// below round-off, a lower largest force).
+//
+// NOTE: a factorisation is reused (a chord step: the old H as the Newton matrix) while every step
+// reduces the largest force by at least reuse_ratio; a step that reduces it less, or a line search
+// that fails with an old factorisation, refactorises. Chord steps with a positive-definite matrix
+// are repelled from saddle points, and full steps with a positive-definite H cannot find one.
+//
+// Fallback to FIRE (fire_relax from the current state) when Newton does not apply:
+// - the largest force is at least newton_below (far from equilibrium: preparation from a random
+//   placement, or the start of a large step); FIRE runs until it is below, then Newton;
+// - H + lambda I is not positive definite (an unstable contact network: a plastic event, or a
+//   state far from a minimum) even with a Levenberg-Marquardt shift up to damping_max, or after
+//   max_damped_steps shifted steps; the factorisation fails, the step is not a descent direction,
+//   the line search fails, or max_stalls steps reduce the largest force by less than
+//   stall_ratio. FIRE then relaxes to refine_factor * force_tol, and Newton finishes; if Newton
+//   fails again, FIRE relaxes to force_tol.
+//
+// Converged when the largest net force is below force_tol (absolute, K D_s). Every force and
+// energy evaluation is counted in system.force_evaluations; iterations are Newton steps plus
+// FIRE iterations; the reason says which phases ran and why they ended.
+#pragma once
+
+#include <Eigen/SparseCholesky>
+#include <limits>
+#include <vector>
+
+#include "sim/dynamics/contact_hessian.h"
+#include "sim/dynamics/fire.h"
+#include "sim/dynamics/relax_result.h"
+#include "sim/dynamics/system.h"
+
+namespace sim {
+
+struct NewtonParams {
+  // lambda / K. Must exceed the round-off of the zero-mode pivots (~1e-14 K) and stay far below
+  // the smallest non-zero eigenvalue of a jammed packing (~1e-5 K at p~ = 1e-3, N = 1024), so the
+  // shifted step is the Newton step to a relative 1e-5.
+  double shift = 1e-10;
+  double max_step = 0.1;  // largest displacement of a particle per step, D_s
+  double newton_below = std::numeric_limits<double>::infinity();  // absolute, K D_s
+  double refine_factor = 100.0;  // after a fallback FIRE relaxes to this times force_tol
+  double reuse_ratio = 0.1;      // keep a factorisation while max force falls by this per step
+  int max_backtracks = 12;       // halvings of the step in the line search
+  int max_stalls = 3;
+  // Levenberg-Marquardt: where H + lambda I is not positive definite (away from a minimum, or in
+  // a plastic event), the shift is raised from damping_start (in K) by 10x until it is, up to
+  // damping_max, and lowered 10x after each accepted step (to 0 below 1e-3 damping_start); at
+  // most max_damped_steps such steps and refactorisations before FIRE takes over.
+  double damping_start = 1e-4;
+  double damping_max = 1.0;
+  int max_damped_steps = 30;
+  double stall_ratio = 0.5;
+  FireParams fire;
+};
+
+// Solver state that may be kept between relaxations of nearly the same packing (the relaxations
+// of one strain step at fixed pressure): the Hessian pattern, the symbolic analysis and the last
+// factorisation. Reusing it changes the path, not the minimum; a run is bitwise reproducible as
+// long as the workspace lives no longer than one strain step.
+template <int D>
+struct NewtonWorkspace {
+  using Solver = Eigen::SimplicialLDLT<typename ContactHessian<D>::Matrix, Eigen::Lower,
+                                       Eigen::AMDOrdering<int>>;
+
+  ContactHessian<D> hessian;
+  Solver solver;
+  bool analyzed = false;  // solver holds the analysis of hessian's current pattern
+  bool factored = false;  // solver holds a positive-definite factorisation
+  long long factorizations = 0;
+  long long analyses = 0;
+  long long newton_steps = 0;
+  long long fallbacks = 0;
+  Eigen::VectorXd rhs;
+  Eigen::VectorXd step;
+  std::vector<Vec<D>> start_position;
+  std::vector<Vec<D>> start_force;
+};
+
+// Relaxes at fixed box to the largest force below force_tol (absolute), in at most
+// max_iterations iterations (Newton steps plus FIRE iterations). workspace may be null (a fresh
+// one is used).
+template <int D>
+RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double force_tol,
+                         long long max_iterations, NewtonWorkspace<D>* workspace);
+
+template <int D>
+RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double force_tol,
+                         long long max_iterations) {
+  return newton_relax<D>(system, params, force_tol, max_iterations, nullptr);
+}
+
+}  // namespace sim
