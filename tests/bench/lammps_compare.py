@@ -46,6 +46,7 @@ VARIANTS = [  # key, label
     ("ys", "yieldscale FIRE"),
     ("ys_nopred", "yieldscale FIRE, no predictor"),
     ("ys_default", "yieldscale FIRE, default tol"),
+    ("ys_newton", "yieldscale Newton (matched tolerance)"),
 ]
 
 
@@ -133,6 +134,7 @@ def measure_case(r, d, n, p, steps, repeats):  # noqa: C901
         "ys": [f"relax.force_tol={force_tol!r}"],
         "ys_nopred": [f"relax.force_tol={force_tol!r}", "relax.extrapolate=false"],
         "ys_default": [],
+        "ys_newton": [f"relax.force_tol={force_tol!r}", "relax.method=newton"],
     }
     runs = {k: [] for k, _ in VARIANTS}
     base = {"lmp": [], "ys": []}
@@ -141,7 +143,7 @@ def measure_case(r, d, n, p, steps, repeats):  # noqa: C901
         base["lmp"].append(r.lammps(d, data, p, 0, ftol, "cg", f"{tag}-base"))
         runs["lmp_cg"].append(r.lammps(d, data, p, steps, ftol, "cg", f"{tag}-cg"))
         base["ys"].append(r.yieldscale(d, data, p, 0, ys_sets["ys"], f"{tag}-base"))
-        for key in ("ys", "ys_nopred", "ys_default"):
+        for key in ("ys", "ys_nopred", "ys_default", "ys_newton"):
             runs[key].append(r.yieldscale(d, data, p, steps, ys_sets[key], f"{tag}-{key}"))
         runs["lmp_fire"].append(r.lammps(d, data, p, steps, ftol, "fire", f"{tag}-fire"))
     # The same comparison with the pressure held to TIGHT_PTOL in both programs, over the steps
@@ -219,7 +221,7 @@ def measure_case(r, d, n, p, steps, repeats):  # noqa: C901
 
 
 MU_PAIRS = [("ys", "lmp_cg"), ("ys", "lmp_fire"), ("lmp_cg", "lmp_fire"), ("ys", "ys_nopred"),
-            ("ys", "ys_default")]
+            ("ys", "ys_default"), ("ys", "ys_newton")]
 
 
 def mu_checks(variants, pairs=MU_PAIRS):
