@@ -252,14 +252,15 @@ int call(Command command, std::vector<std::string> args) {
 }
 
 // After the runs: tables (analyze), figure inputs, fit, report.
-// Analyses one folder of runs into `tables` and fits them into `fit_dir`.
-int analyze_and_fit(const fs::path& study_file, const study::StudySpec& spec,
-                    const fs::path& runs, const fs::path& tables, const fs::path& fit_dir,
-                    bool quiet) {
+// Analyses one folder of runs into `tables` and fits them into `fit_dir`; with
+// `fit_may_fail`, a failed fit is a note (the report then says there is no fit), not an error.
+int analyze_and_fit(const fs::path& study_file, const study::StudySpec& spec, const fs::path& runs,
+                    const fs::path& tables, const fs::path& fit_dir, bool quiet,
+                    bool fit_may_fail = false) {
 #ifdef YS_HAVE_PIPELINE
   {
-    std::vector<std::string> a = {"analyze", runs.string(), "--out", tables.string(), "--study",
-                                  study_file.string()};
+    std::vector<std::string> a = {"analyze",       runs.string(), "--out",
+                                  tables.string(), "--study",     study_file.string()};
     if (quiet) a.push_back("--quiet");
     if (const int rc = call(pipeline::run_analyze_command, a); rc != 0) return rc;
   }
@@ -289,23 +290,29 @@ int analyze_and_fit(const fs::path& study_file, const study::StudySpec& spec,
         a.push_back(value);
       }
     }
-    if (const int rc = call(fits::run_fit_command, a); rc != 0) return rc;
+    if (const int rc = call(fits::run_fit_command, a); rc != 0) {
+      if (!fit_may_fail) return rc;
+      std::fprintf(stderr, "note: the fit of %s failed (exit %d); reported without it\n",
+                   tables.c_str(), rc);
+    }
   }
 #else
   (void)spec;
   (void)fit_dir;
+  (void)fit_may_fail;
 #endif
   return 0;
 }
 
 // A study with variants: each variant analysed and fitted on its own, every run compared with
 // the reference run of its packing, and the accuracy report.
-int collect_variants(const fs::path& study_file, const fs::path& dir,
-                     const study::StudySpec& spec, bool quiet) {
+int collect_variants(const fs::path& study_file, const fs::path& dir, const study::StudySpec& spec,
+                     bool quiet) {
   for (const auto& v : spec.variants) {
     if (!quiet) std::fprintf(stderr, "variant %s: analysis and fit\n", v.name.c_str());
     if (const int rc = analyze_and_fit(study_file, spec, dir / "runs" / v.name,
-                                       dir / "tables" / v.name, dir / "fit" / v.name, quiet);
+                                       dir / "tables" / v.name, dir / "fit" / v.name, quiet,
+                                       /*fit_may_fail=*/true);
         rc != 0) {
       std::fprintf(stderr, "error: the analysis or fit of variant %s failed\n", v.name.c_str());
       return rc;

@@ -91,15 +91,30 @@ std::string version_text() {
 }
 
 // Non-swept settings that differ between runs.
+// Settings are compared among the runs of one dimension: the dimension is swept (an ensemble
+// key), and some defaults follow it (prepare.phi_start).
 std::vector<MixedSetting> find_mixed_settings(const std::vector<RunResult>& runs) {
   std::set<std::string> keys;
+  std::set<int> dimensions;
   for (const RunResult& run : runs) {
     for (const auto& [key, value] : run.info.settings) keys.insert(key);
+    dimensions.insert(run.info.key.dimension);
   }
   std::vector<MixedSetting> mixed;
   for (const std::string& key : keys) {
     std::map<std::string, std::int64_t> counts;
     std::map<std::string, std::string> example;
+    bool differs = false;
+    for (const int d : dimensions) {
+      std::set<std::string> values;
+      for (const RunResult& run : runs) {
+        if (run.info.key.dimension != d) continue;
+        const auto it = run.info.settings.find(key);
+        values.insert(it == run.info.settings.end() ? std::string(kAbsent) : it->second);
+      }
+      differs = differs || values.size() > 1;
+    }
+    if (!differs) continue;
     for (const RunResult& run : runs) {
       const auto it = run.info.settings.find(key);
       const std::string value = it == run.info.settings.end() ? std::string(kAbsent) : it->second;

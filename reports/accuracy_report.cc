@@ -84,8 +84,7 @@ double to_number(const std::string& s) {
 }
 
 double median(std::vector<double> v) {
-  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }),
-          v.end());
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }), v.end());
   if (v.empty()) return kNaN;
   std::sort(v.begin(), v.end());
   const std::size_t n = v.size();
@@ -109,9 +108,8 @@ struct VariantInfo {
   bool extrapolate = true;
 
   std::string settings() const {
-    return method + ", force_tol " + fmt(force_tol, 3) + ", pressure_tol " +
-           fmt(pressure_tol, 3) + ", d_gamma " + fmt(d_gamma, 3) +
-           (extrapolate ? "" : ", no predictor");
+    return method + ", force_tol " + fmt(force_tol, 3) + ", pressure_tol " + fmt(pressure_tol, 3) +
+           ", d_gamma " + fmt(d_gamma, 3) + (extrapolate ? "" : ", no predictor");
   }
 };
 
@@ -164,7 +162,7 @@ struct Summary {
   int n_runs = 0;
   int n_max = 0;
   double cpu = kNaN, wall = kNaN, evals = kNaN;  // per unit strain at N_max, medians
-  double speedup = kNaN;                          // median of reference CPU / CPU, all runs
+  double speedup = kNaN;                         // median of reference CPU / CPU, all runs
   double max_dmu = kNaN, rms_dmu = kNaN, worst_dmu = kNaN;
   long long tracked = 0, located = 0, mislocated = 0, missed = 0, spurious = 0;
   double slip_ratio = kNaN;  // slips / reference slips, whole runs
@@ -184,8 +182,7 @@ std::string percent(double x) { return std::isfinite(x) ? fmt(100.0 * x, 3) + "%
 
 }  // namespace
 
-ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& out,
-                                   bool figures) {
+ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& out, bool figures) {
   ReportResult result;
   const fs::path acc = workspace / "accuracy";
   const fs::path runs_file = acc / "runs.csv";
@@ -277,10 +274,10 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
       std::vector<double> cpu, wall, evals, speed, max_dmu, rms_dmu;
       double slips = 0.0, ref_slips = 0.0;
       // The reference's cost: from the rows of one other variant (each carries it).
-      const std::string source = v.reference ? (base_it != variants.end() && !base_it->reference
-                                                    ? base_it->name
-                                                    : variants.back().name)
-                                             : v.name;
+      const std::string source =
+          v.reference ? (base_it != variants.end() && !base_it->reference ? base_it->name
+                                                                          : variants.back().name)
+                      : v.name;
       for (const auto& r : runs) {
         if (r.variant != source || r.d != g.first || r.p != g.second) continue;
         const auto at = [&](const char* k) { return r.v.at(k); };
@@ -371,7 +368,8 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
       const auto& v = *std::find_if(variants.begin(), variants.end(),
                                     [&](const VariantInfo& x) { return x.name == s.variant; });
       char line[512];
-      std::snprintf(line, sizeof line, "%s,%d,%.9g,%d,%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%d,%d\n",
+      std::snprintf(line, sizeof line,
+                    "%s,%d,%.9g,%d,%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%d,%d\n",
                     s.variant.c_str(), s.d, s.p, s.n_max, s.n_runs, s.cpu, s.wall, s.evals,
                     s.speedup, s.max_dmu, s.rms_dmu, s.f_shift, s.acceptable ? 1 : 0,
                     v.reference ? 1 : 0, v.baseline ? 1 : 0);
@@ -398,10 +396,10 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
 
   Table settings{{"variant", "method", "force_tol", "pressure_tol", "d_gamma", "predictor"}, {}};
   for (const auto& v : variants) {
-    settings.rows.push_back({v.name + (v.reference ? " (reference)" : "") +
-                                 (v.baseline ? " (baseline)" : ""),
-                             v.method, fmt(v.force_tol, 3), fmt(v.pressure_tol, 3),
-                             fmt(v.d_gamma, 3), v.extrapolate ? "yes" : "no"});
+    settings.rows.push_back(
+        {v.name + (v.reference ? " (reference)" : "") + (v.baseline ? " (baseline)" : ""), v.method,
+         fmt(v.force_tol, 3), fmt(v.pressure_tol, 3), fmt(v.d_gamma, 3),
+         v.extrapolate ? "yes" : "no"});
   }
   md << "## Settings\n\n" << markdown(settings) << "\n";
   emit(settings, out, "accuracy_settings", "Settings of the accuracy study");
@@ -481,9 +479,9 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
         lines.push_back("- " + changed.front() + " (" + v.name + "): mu error " +
                         fmt(base->max_dmu, 2) + " -> " + fmt(s->max_dmu, 2) + ", F shift " +
                         fmt(base->f_shift, 2) + " -> " + fmt(s->f_shift, 2) +
-                        ", slips missed or mislocated " + percent(base->miss_fraction()) +
-                        " -> " + percent(s->miss_fraction()) + ", CPU per strain " +
-                        fmt(base->cpu, 3) + " -> " + fmt(s->cpu, 3) + " s");
+                        ", slips missed or mislocated " + percent(base->miss_fraction()) + " -> " +
+                        percent(s->miss_fraction()) + ", CPU per strain " + fmt(base->cpu, 3) +
+                        " -> " + fmt(s->cpu, 3) + " s");
       }
       if (!lines.empty()) {
         md << "Where the error comes from: each line changes one setting of the baseline ("
@@ -496,8 +494,8 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
   }
 
   // Recommendations per (d, p~).
-  Table rec{{"d", "p~", "recommended", "settings", "CPU s / strain", "speed-up vs ref",
-             "max |dmu|", "F shift"},
+  Table rec{{"d", "p~", "recommended", "settings", "CPU s / strain", "speed-up vs ref", "max |dmu|",
+             "F shift"},
             {}};
   for (const auto& g : groups) {
     const Summary* best = nullptr;

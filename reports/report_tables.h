@@ -101,7 +101,7 @@ inline void write_latex(const Table& t, const fs::path& p, const std::string& ca
 }
 
 inline void emit(const Table& t, const fs::path& out, const std::string& name,
-          const std::string& caption) {
+                 const std::string& caption) {
   write_csv(t, out / "tables" / (name + ".csv"));
   write_latex(t, out / "tables" / (name + ".tex"), caption);
 }

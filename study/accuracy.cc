@@ -135,14 +135,15 @@ RunComparison compare_runs(const RunTrace& ref, const RunTrace& var) {
   const std::vector<std::size_t> ref_slips = drops_of(mu_r);
   const std::vector<std::size_t> var_slips = drops_of(mu_v);
   // Plastic events of the reference: slips that are jumps, kJumpFactor times the change of the
-  // step before (a branch along which mu decreases smoothly, as happens before yielding, drops
-  // at every step without any rearrangement).
+  // steps before and after (a branch along which mu decreases smoothly, as happens before
+  // yielding, drops at every step without any rearrangement).
   std::vector<std::size_t> events;
   std::vector<double> event_drops;
   for (std::size_t i : ref_slips) {
     const double drop = mu_r[i - 1] - mu_r[i];
     const double before = i >= 2 ? std::abs(mu_r[i - 1] - mu_r[i - 2]) : 0.0;
-    if (drop > kJumpFactor * before) {
+    const double after = i + 1 < m ? std::abs(mu_r[i + 1] - mu_r[i]) : 0.0;
+    if (drop > kJumpFactor * std::max(before, after)) {
       events.push_back(i);
       event_drops.push_back(drop);
     }
@@ -260,14 +261,13 @@ std::string number(double v) {
 }
 
 void write_row(std::ostream& out, const RunComparison& c) {
-  out << c.variant << ',' << c.dimension << ',' << c.N << ',' << number(c.p_tilde) << ','
-      << c.seed << ',' << number(c.d_gamma) << ',' << number(c.strain) << ','
-      << number(c.cpu_per_strain) << ',' << number(c.wall_per_strain) << ','
-      << number(c.evals_per_strain) << ',' << number(c.ref_cpu_per_strain) << ','
-      << number(c.ref_wall_per_strain) << ',' << number(c.ref_evals_per_strain) << ','
-      << number(c.gamma_first_slip) << ',' << c.points_before << ','
-      << number(c.max_dmu_before) << ',' << number(c.rms_dmu_before) << ','
-      << number(c.max_dmu_all) << ',' << number(c.gamma_diverged) << ',' << c.slips_tracked
+  out << c.variant << ',' << c.dimension << ',' << c.N << ',' << number(c.p_tilde) << ',' << c.seed
+      << ',' << number(c.d_gamma) << ',' << number(c.strain) << ',' << number(c.cpu_per_strain)
+      << ',' << number(c.wall_per_strain) << ',' << number(c.evals_per_strain) << ','
+      << number(c.ref_cpu_per_strain) << ',' << number(c.ref_wall_per_strain) << ','
+      << number(c.ref_evals_per_strain) << ',' << number(c.gamma_first_slip) << ','
+      << c.points_before << ',' << number(c.max_dmu_before) << ',' << number(c.rms_dmu_before)
+      << ',' << number(c.max_dmu_all) << ',' << number(c.gamma_diverged) << ',' << c.slips_tracked
       << ',' << c.located << ',' << c.mislocated << ',' << c.missed << ',' << c.spurious << ','
       << c.slips << ',' << c.ref_slips << '\n';
 }

@@ -34,8 +34,8 @@ inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // A slip is matched when it is within this many steps (of the coarser run) of the reference's.
 inline constexpr int kMatchWindowSteps = 10;
 // A reference slip is a plastic event (for "before the first slip" and the divergence scale)
-// when its drop is this many times the change of mu over the step before: along a smoothly
-// decreasing branch every step is a drop of about the same size, and none is an event.
+// when its drop is this many times the change of mu over the steps before and after: along a
+// smoothly decreasing branch every step is a drop of about the same size, and none is an event.
 inline constexpr double kJumpFactor = 3.0;
 
 // What the comparison needs of one run file.

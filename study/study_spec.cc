@@ -119,8 +119,9 @@ std::vector<Variant> parse_variants(const toml::node* node, std::string_view sou
     return std::count_if(out.begin(), out.end(), [&](const Variant& v) { return v.*flag; });
   };
   if (count(&Variant::reference) != 1) {
-    fail(source, "variant: exactly one variant must have reference = true (the tight run the "
-                 "others are compared with)");
+    fail(source,
+         "variant: exactly one variant must have reference = true (the tight run the "
+         "others are compared with)");
   }
   if (count(&Variant::baseline) > 1) fail(source, "variant: at most one baseline = true");
   // The reference first: its runs are planned (and run) before the others.

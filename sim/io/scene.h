@@ -80,7 +80,6 @@ struct PrepareSpec {
   bool operator==(const PrepareSpec&) const = default;
 };
 
-
 // FIRE (Bitzek et al., PRL 97, 170201 (2006)), with an uphill counter as the stop rule.
 struct FireSpec {
   double dt = 0.05;           // initial time step, dt_min <= dt <= dt_max

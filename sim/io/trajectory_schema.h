@@ -75,14 +75,13 @@ inline constexpr std::string_view kContactsBroken = "contacts_broken";  // int64
 // The cost of a state: wall-clock and thread CPU seconds from the start of its strain step (of
 // the preparation, for step 0) to the end of its measurement. The only recorded values that are
 // not the same bits on every run; runs meant to be compared bit for bit leave them out.
-inline constexpr std::string_view kStepSeconds = "step_seconds";          // float64
+inline constexpr std::string_view kStepSeconds = "step_seconds";         // float64
 inline constexpr std::string_view kStepCpuSeconds = "step_cpu_seconds";  // float64
 
 inline constexpr std::array<std::string_view, 17> kAllObservables = {
-    kShearStrain,      kStressTensor,    kPressure,        kPressureTilde,
-    kStressRatio,      kPotentialEnergy, kPackingFraction, kRelaxIterations,
-    kForceEvaluations, kMaxForce,        kContactNumber,   kIsostaticContactNumber,
-    kRattlers,         kContactsMade,    kContactsBroken,  kStepSeconds,
-    kStepCpuSeconds};
+    kShearStrain,     kStressTensor,           kPressure,        kPressureTilde,    kStressRatio,
+    kPotentialEnergy, kPackingFraction,        kRelaxIterations, kForceEvaluations, kMaxForce,
+    kContactNumber,   kIsostaticContactNumber, kRattlers,        kContactsMade,     kContactsBroken,
+    kStepSeconds,     kStepCpuSeconds};
 
 }  // namespace schema

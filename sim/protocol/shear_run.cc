@@ -1,8 +1,8 @@
 #include "sim/protocol/shear_run.h"
 
-#include <algorithm>
 #include <time.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>

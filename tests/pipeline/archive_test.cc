@@ -202,9 +202,11 @@ TEST(Analyze, RefusesMixedNonSweptSettingsUnlessAllowed) {
   const AnalyzeReport refused = analyze(request);
   EXPECT_EQ(refused.exit_code, 2);
   EXPECT_TRUE(refused.refused_mixed);
-  ASSERT_EQ(refused.mixed.size(), 1u);
-  EXPECT_EQ(refused.mixed[0].key, "relax.force_tol");
-  EXPECT_NE(refused.mixed[0].example_path.find("seed3"), std::string::npos);
+  // relax.force_tol, and prepare.force_tol which follows it when not set.
+  ASSERT_EQ(refused.mixed.size(), 2u);
+  EXPECT_EQ(refused.mixed[0].key, "prepare.force_tol");
+  EXPECT_EQ(refused.mixed[1].key, "relax.force_tol");
+  EXPECT_NE(refused.mixed[1].example_path.find("seed3"), std::string::npos);
   EXPECT_FALSE(fs::exists(dir / "out" / "F.csv"));
   request.settings.allow_mixed = true;
   const AnalyzeReport pooled = analyze(request);

@@ -116,7 +116,9 @@ TEST(SceneDefaults, PreparationFollowsRelaxUnlessSet) {
   EXPECT_EQ(b.prepare.pressure_tol, 1e-6);
   EXPECT_EQ(b.relax.force_tol, 1e-3);
   // An override of relax.* reaches an unset prepare.* too.
-  EXPECT_EQ(parse_scene(kMinimal2d, std::vector<std::string>{"relax.force_tol=1e-8"}, "<scene>").prepare.force_tol, 1e-8);
+  EXPECT_EQ(parse_scene(kMinimal2d, std::vector<std::string>{"relax.force_tol=1e-8"}, "<scene>")
+                .prepare.force_tol,
+            1e-8);
   // The canonical scene lists them resolved, so a run file's scene reads back the same.
   EXPECT_EQ(parse_scene(to_toml(a)), a);
 }
