@@ -280,7 +280,9 @@ int analyze_and_fit(const fs::path& study_file, const study::StudySpec& spec, co
       std::string key = kv.substr(4, eq - 4);  // drop "fit."
       std::replace(key.begin(), key.end(), '_', '-');
       std::string value = kv.substr(eq + 1);
-      if (value.size() >= 2 && value.front() == '"' && value.back() == '"') {
+      // A TOML string, as the study file's parser wrote it: "..." or '...'.
+      if (value.size() >= 2 && (value.front() == '"' || value.front() == '\'') &&
+          value.back() == value.front()) {
         value = value.substr(1, value.size() - 2);
       }
       if (value == "true") {

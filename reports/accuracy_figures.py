@@ -26,8 +26,12 @@ def main():
     if not groups:
         print("accuracy_figures: no rows in " + args.summary, file=sys.stderr)
         return 1
-    fig, axes = plt.subplots(1, len(groups), figsize=(5.2 * len(groups), 4.4), squeeze=False)
-    for ax, (d, p) in zip(axes[0], groups):
+    cols = min(2, len(groups))
+    rows_n = (len(groups) + cols - 1) // cols
+    fig, axes = plt.subplots(rows_n, cols, figsize=(6.0 * cols, 4.6 * rows_n), squeeze=False)
+    for ax in axes.flat[len(groups):]:
+        ax.set_visible(False)
+    for ax, (d, p) in zip(axes.flat, groups):
         points = []
         for r in rows:
             if int(r["d"]) != d or float(r["p_tilde"]) != p or r["reference"] == "1":

@@ -546,8 +546,9 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
       }
     }
     md << "Each point is one setting: the median max |mu - mu_ref| before the first slip "
-          "against CPU seconds per unit strain at N_max; the line joins the settings no other "
-          "beats on both.\n";
+          "against CPU seconds per unit strain at N_max (green: acceptable, square: the baseline, "
+          "dotted line: the reference's cost); the line joins the settings no other beats on "
+          "both.\n";
   }
   result.markdown = out / "report.md";
   std::ofstream(result.markdown) << md.str();

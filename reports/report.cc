@@ -22,7 +22,12 @@ using Json = nlohmann::json;
 
 namespace {
 
-using namespace detail;  // NOLINT: the report's own table helpers
+using detail::emit;
+using detail::fmt;
+using detail::markdown;
+using detail::read_text;
+using detail::Table;
+using detail::with_error;
 
 // The paper's values (Thompson & Clark 2019), where it gives them.
 struct PaperValues {
