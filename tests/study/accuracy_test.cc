@@ -59,6 +59,7 @@ gamma_cut = 0.001
 mu_step = 0.01
 [fit]
 min_runs = 2
+observables = "F"   # a string option: reaches `yieldscale fit` unquoted
 )";
 
 TEST(AccuracyStudySpec, VariantsMultiplyTheRunsReferenceFirst) {
