@@ -17,6 +17,39 @@ constexpr double kArmijo = 1e-4;
 // decides.
 constexpr double kEnergyRoundoff = 1e-12;
 
+// PCG stops at the latest when the residual of the linear system is below this times
+// force_tol: the linear model then puts the largest force well below tolerance.
+constexpr double kLinearResidualFactor = 0.1;
+
+// Conjugate gradients on ws.hessian (H + lambda I at the current positions) dx = ws.rhs,
+// preconditioned with the factorisation in ws.solver (of an earlier, positive-definite H), from
+// dx = 0 until |r| <= tolerance. Returns the iterations (each one preconditioner solve and one
+// product with H), or 0 if it gave up: no convergence in max_iterations, or a direction of
+// non-positive curvature (H not positive definite, or round-off).
+template <int D>
+int preconditioned_cg(NewtonWorkspace<D>& ws, double tolerance, int max_iterations) {
+  const auto h = ws.hessian.lower().template selfadjointView<Eigen::Lower>();
+  ws.step.setZero(ws.rhs.size());
+  ws.residual = ws.rhs;
+  ws.preconditioned = ws.solver.solve(ws.residual);
+  ws.direction = ws.preconditioned;
+  double rz = ws.residual.dot(ws.preconditioned);
+  for (int k = 1; k <= max_iterations; ++k) {
+    ws.product.noalias() = h * ws.direction;
+    const double curvature = ws.direction.dot(ws.product);
+    if (!(curvature > 0.0) || !(rz > 0.0)) return 0;
+    const double a = rz / curvature;
+    ws.step += a * ws.direction;
+    ws.residual -= a * ws.product;
+    if (ws.residual.norm() <= tolerance) return k;
+    ws.preconditioned = ws.solver.solve(ws.residual);
+    const double rz_next = ws.residual.dot(ws.preconditioned);
+    ws.direction = ws.preconditioned + (rz_next / rz) * ws.direction;
+    rz = rz_next;
+  }
+  return 0;
+}
+
 std::string short_number(double v) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%.3g", v);
@@ -46,6 +79,7 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
   int stalls = 0;
   double damping = 0.0;  // Levenberg-Marquardt shift on top of params.shift, in K
   int damped_steps = 0;
+  int last_pcg_iterations = 0;
   auto stop = [&](PhaseEnd end, std::string why) {
     phase.end = end;
     phase.why = std::move(why);
@@ -55,13 +89,45 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
     if (phase.steps >= budget) return stop(PhaseEnd::kIterationLimit, "iteration limit reached");
     ++phase.steps;
     ++ws.newton_steps;
-    bool fresh = false;
-    if (refactor || !ws.factored) {
+    // Right-hand side: the forces without their mean (zero up to round-off).
+    Vec<D> mean = Vec<D>::Zero();
+    for (const auto& f : system.force) mean += f;
+    mean /= static_cast<double>(n);
+    ws.rhs.resize(dofs);
+    for (std::size_t i = 0; i < n; ++i) {
+      for (int a = 0; a < D; ++a) ws.rhs[D * i + a] = system.force[i][a] - mean[a];
+    }
+
+    bool fresh = false;      // the step solves with a factorisation of H at these positions
+    bool assembled = false;  // ws.hessian holds H + (shift + damping) I at these positions
+    auto assemble = [&]() {
+      if (ws.hessian.assemble(system.config, system.list, stiffness,
+                              (params.shift + damping) * stiffness,
+                              /*stabilize_rattlers=*/true)) {
+        ws.analyzed = false;  // the analysis belongs to the previous pattern
+      }
+      assembled = true;
+    };
+    bool solved = false;
+    if (!refactor && ws.factored) {
+      assemble();
+      const double tolerance =
+          std::max(params.pcg_tolerance * ws.rhs.norm(), kLinearResidualFactor * force_tol);
+      last_pcg_iterations = preconditioned_cg(ws, tolerance, params.max_pcg_iterations);
+      ++ws.pcg_solves;
+      if (last_pcg_iterations > 0) {
+        ws.pcg_iterations += last_pcg_iterations;
+        solved = true;
+      } else {
+        ws.pcg_iterations += params.max_pcg_iterations;
+        ++ws.pcg_failures;
+      }
+    }
+    if (!solved) {
+      last_pcg_iterations = 0;
       ws.factored = false;
-      const bool changed =
-          ws.hessian.assemble(system.config, system.list, stiffness,
-                              (params.shift + damping) * stiffness, /*stabilize_rattlers=*/true);
-      if (changed || !ws.analyzed) {
+      if (!assembled) assemble();
+      if (!ws.analyzed) {
         ws.solver.analyzePattern(ws.hessian.lower());
         ws.analyzed = true;
         ++ws.analyses;
@@ -88,17 +154,8 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
       }
       ws.factored = true;
       fresh = true;
+      ws.step = ws.solver.solve(ws.rhs);
     }
-
-    // Right-hand side: the forces without their mean (zero up to round-off).
-    Vec<D> mean = Vec<D>::Zero();
-    for (const auto& f : system.force) mean += f;
-    mean /= static_cast<double>(n);
-    ws.rhs.resize(dofs);
-    for (std::size_t i = 0; i < n; ++i) {
-      for (int a = 0; a < D; ++a) ws.rhs[D * i + a] = system.force[i][a] - mean[a];
-    }
-    ws.step = ws.solver.solve(ws.rhs);
     double slope = 0.0;  // F . dx: the energy decrease the linear model predicts per unit step
     double step2 = 0.0;  // largest |dx_i|^2
     for (std::size_t i = 0; i < n; ++i) {
@@ -158,12 +215,13 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
                   "line search failed at newton step " + std::to_string(phase.steps));
     }
     const double ratio = fmax / fmax0;
-    refactor = !(ratio <= params.reuse_ratio) || alpha < 1.0;
+    // The factorisation is kept as the preconditioner of the next steps (PCG on the H of their
+    // positions) until PCG needs more than half its iterations.
+    refactor = 2 * last_pcg_iterations > params.max_pcg_iterations;
     if (damping > 0.0) {
       // A shifted step: lower the shift toward the Newton step. Such steps do not count as
       // stalls but are limited in number.
       damping = damping < 1e-3 * params.damping_start ? 0.0 : 0.1 * damping;
-      refactor = true;
       if (++damped_steps > params.max_damped_steps) {
         return stop(PhaseEnd::kFallback, "no convergence after " + std::to_string(damped_steps) +
                                              " shifted newton steps");
@@ -231,7 +289,7 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
     measure();
   }
 
-  for (int attempt = 0; attempt < 2; ++attempt) {
+  for (int attempt = 0; attempt <= params.max_fallbacks; ++attempt) {
     const Phase phase =
         newton_phase(system, params, force_tol, max_iterations - iterations, ws, energy, fmax);
     iterations += phase.steps;
@@ -240,9 +298,9 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
     }
     if (phase.end == PhaseEnd::kIterationLimit) return finish(false, "iteration limit reached");
     ++ws.fallbacks;
-    ws.factored = false;
-    const double tol =
-        attempt == 0 ? std::max(force_tol, params.refine_factor * force_tol) : force_tol;
+    const double tol = attempt < params.max_fallbacks
+                           ? std::max(force_tol, params.fallback_reduction * fmax)
+                           : force_tol;
     if (!fire(tol, ("fell back to FIRE (" + phase.why + ")").c_str())) {
       return finish(false, "not converged");
     }

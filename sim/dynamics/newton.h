@@ -7,14 +7,18 @@
 // tiny shift that makes the zero modes (global translations, contact-free rattlers) harmless,
 // and <F> the mean force (zero up to round-off: removed so the translations get no step), with
 // Eigen's SimplicialLDLT (AMD ordering; the symbolic analysis is kept while the set of touching
-// pairs is unchanged). dx is capped so that no particle moves more than max_step, then a
-// backtracking line search on the energy accepts the step (Armijo, or, where the energy change is
-// below round-off, a lower largest force).
+// pairs is unchanged), or PCG preconditioned with an earlier factorisation (below). dx is capped so
+// that no particle moves more than max_step, then a backtracking line search on the energy accepts
+// the step (Armijo, or, where the energy change is below round-off, a lower largest force).
 //
-// NOTE: a factorisation is reused (a chord step: the old H as the Newton matrix) while every step
-// reduces the largest force by at least reuse_ratio; a step that reduces it less, or a line search
-// that fails with an old factorisation, refactorises. Chord steps with a positive-definite matrix
-// are repelled from saddle points, and full steps with a positive-definite H cannot find one.
+// NOTE: a factorisation is kept (NewtonWorkspace) and reused as the preconditioner of conjugate
+// gradients on the current H: between plastic events H changes little from step to step (and
+// from strain step to strain step), so PCG converges in a few iterations, each one triangular
+// solve and one product with H, where a new factorisation costs tens to hundreds of solves. H is
+// refactorised when PCG gives up (no convergence in max_pcg_iterations, or negative curvature),
+// after a step where it needed more than half of them, and after a failed line search or a
+// non-descent step with a kept factorisation. The first step with a new factorisation is the
+// plain Newton step.
 //
 // Fallback to FIRE (fire_relax from the current state) when Newton does not apply:
 // - the largest force is at least newton_below (far from equilibrium: preparation from a random
@@ -23,8 +27,8 @@
 //   state far from a minimum) even with a Levenberg-Marquardt shift up to damping_max, or after
 //   max_damped_steps shifted steps; the factorisation fails, the step is not a descent direction,
 //   the line search fails, or max_stalls steps reduce the largest force by less than
-//   stall_ratio. FIRE then relaxes to refine_factor * force_tol, and Newton finishes; if Newton
-//   fails again, FIRE relaxes to force_tol.
+//   stall_ratio. FIRE then reduces the largest force by fallback_reduction and Newton resumes;
+//   after max_fallbacks such rounds FIRE relaxes to force_tol.
 //
 // Converged when the largest net force is below force_tol (absolute, K D_s). Every force and
 // energy evaluation is counted in system.force_evaluations; iterations are Newton steps plus
@@ -49,9 +53,17 @@ struct NewtonParams {
   double shift = 1e-10;
   double max_step = 0.1;  // largest displacement of a particle per step, D_s
   double newton_below = std::numeric_limits<double>::infinity();  // absolute, K D_s
-  double refine_factor = 100.0;  // after a fallback FIRE relaxes to this times force_tol
-  double reuse_ratio = 0.1;      // keep a factorisation while max force falls by this per step
-  int max_backtracks = 12;       // halvings of the step in the line search
+  // After a failed Newton phase FIRE reduces the largest force by fallback_reduction (not below
+  // force_tol), and Newton resumes; after max_fallbacks such rounds FIRE relaxes to force_tol.
+  double fallback_reduction = 1e-2;
+  int max_fallbacks = 4;
+  // With a factorisation of an earlier H (an earlier step, or an earlier strain step), the step
+  // solves the current (H + lambda I) dx = F - <F> by conjugate gradients preconditioned with
+  // it, to a residual below pcg_tolerance |F - <F>| (or 0.1 force_tol, whichever is larger), in
+  // at most max_pcg_iterations; otherwise (or on negative curvature) H is refactorised.
+  double pcg_tolerance = 1e-4;
+  int max_pcg_iterations = 20;
+  int max_backtracks = 12;  // halvings of the step in the line search
   int max_stalls = 3;
   // Levenberg-Marquardt: where H + lambda I is not positive definite (away from a minimum, or in
   // a plastic event), the shift is raised from damping_start (in K) by 10x until it is, up to
@@ -65,9 +77,11 @@ struct NewtonParams {
 };
 
 // Solver state that may be kept between relaxations of nearly the same packing (the relaxations
-// of one strain step at fixed pressure): the Hessian pattern, the symbolic analysis and the last
-// factorisation. Reusing it changes the path, not the minimum; a run is bitwise reproducible as
-// long as the workspace lives no longer than one strain step.
+// of one strain step at fixed pressure, and those of consecutive strain steps): the Hessian
+// pattern, the symbolic analysis and the last factorisation, used as a preconditioner. Reusing it
+// changes the path, not the minimum. After reset() the next relaxation takes the path of a fresh
+// workspace bit for bit (what is kept, the pattern and its analysis, is a function of the touching
+// pairs), so a run that resets where it writes a checkpoint resumes bit for bit.
 template <int D>
 struct NewtonWorkspace {
   using Solver = Eigen::SimplicialLDLT<typename ContactHessian<D>::Matrix, Eigen::Lower,
@@ -81,8 +95,21 @@ struct NewtonWorkspace {
   long long analyses = 0;
   long long newton_steps = 0;
   long long fallbacks = 0;
+  long long pcg_solves = 0;      // steps solved by preconditioned conjugate gradients
+  long long pcg_iterations = 0;  // their iterations (one preconditioner solve each)
+  long long pcg_failures = 0;    // PCG solves that gave up (then H was refactorised)
   Eigen::VectorXd rhs;
   Eigen::VectorXd step;
+  Eigen::VectorXd residual;  // PCG scratch
+  Eigen::VectorXd direction;
+  Eigen::VectorXd preconditioned;
+  Eigen::VectorXd product;
+
+  // Forgets the factorisation and the analysis (the counters and allocations stay).
+  void reset() {
+    factored = false;
+    analyzed = false;
+  }
   std::vector<Vec<D>> start_position;
   std::vector<Vec<D>> start_force;
 };

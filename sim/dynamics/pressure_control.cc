@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 namespace sim {
 
@@ -37,7 +38,8 @@ RelaxResult relax_fixed_box(System<D>& system, double target_pressure,
 
 template <int D>
 PressureRelaxResult relax_at_pressure(System<D>& system, double target_pressure,
-                                      const RelaxSettings& settings, PairSums<D>* sums_out) {
+                                      const RelaxSettings& settings, PairSums<D>* sums_out,
+                                      NewtonWorkspace<D>* newton_workspace) {
   PressureRelaxResult out;
   const long long evals_before = system.force_evaluations;
   const double residual_pressure = kResidualPressureFactor * settings.force_tol * target_pressure;
@@ -46,11 +48,14 @@ PressureRelaxResult relax_at_pressure(System<D>& system, double target_pressure,
   double free_step = settings.max_scale_step;
   bool after_free_step = false;
   PairSums<D> sums;
-  // Newton's factorisation is kept between the relaxations of this call only (so that a run
-  // resumed at any strain step takes the same path).
-  NewtonWorkspace<D> newton_workspace;
+  // Newton's factorisation is kept between the relaxations of this call, and beyond it in the
+  // caller's workspace if one is given.
+  std::optional<NewtonWorkspace<D>> local_workspace;
+  if (newton_workspace == nullptr && settings.method == RelaxMethod::kNewton) {
+    newton_workspace = &local_workspace.emplace();
+  }
   for (;;) {
-    const RelaxResult r = relax_fixed_box(system, target_pressure, settings, &newton_workspace);
+    const RelaxResult r = relax_fixed_box(system, target_pressure, settings, newton_workspace);
     ++out.relaxations;
     out.iterations += r.iterations;
     out.max_force = r.max_force;
@@ -100,8 +105,8 @@ template RelaxResult relax_fixed_box<2>(System<2>&, double, const RelaxSettings&
 template RelaxResult relax_fixed_box<3>(System<3>&, double, const RelaxSettings&,
                                         NewtonWorkspace<3>*);
 template PressureRelaxResult relax_at_pressure<2>(System<2>&, double, const RelaxSettings&,
-                                                  PairSums<2>*);
+                                                  PairSums<2>*, NewtonWorkspace<2>*);
 template PressureRelaxResult relax_at_pressure<3>(System<3>&, double, const RelaxSettings&,
-                                                  PairSums<3>*);
+                                                  PairSums<3>*, NewtonWorkspace<3>*);
 
 }  // namespace sim

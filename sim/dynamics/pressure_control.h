@@ -56,12 +56,15 @@ struct PressureRelaxResult {
 
 // Relaxes `system` to mechanical equilibrium at pressure target_pressure (absolute, K / D_s^(d-2)).
 // On return system.force holds the final forces, and *sums (if given) the final pair sums.
+// newton_workspace (may be null: a fresh one for this call) keeps Newton's factorisation across
+// calls; see NewtonWorkspace for what that does to reproducibility.
 template <int D>
 PressureRelaxResult relax_at_pressure(System<D>& system, double target_pressure,
-                                      const RelaxSettings& settings, PairSums<D>* sums);
+                                      const RelaxSettings& settings, PairSums<D>* sums,
+                                      NewtonWorkspace<D>* newton_workspace = nullptr);
 
 // One relaxation at fixed box with the configured method. newton_workspace (may be null) keeps
-// Newton's factorisation between the relaxations of one relax_at_pressure.
+// Newton's factorisation between relaxations.
 template <int D>
 RelaxResult relax_fixed_box(System<D>& system, double target_pressure,
                             const RelaxSettings& settings,

@@ -279,6 +279,10 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
   System<D>& sys = *system_holder;
 
   std::vector<Vec<D>> affine_positions;
+  // Newton's factorisation is kept from strain step to strain step (as the preconditioner of the
+  // next steps) and forgotten after every checkpoint, so that a run resumed from a checkpoint
+  // takes the same path as the uninterrupted run.
+  NewtonWorkspace<D> newton_workspace;
   long long iterations_since_report = 0;
   std::int64_t steps_since_report = 0;
   const auto shear_start = clock::now();
@@ -303,7 +307,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     sys.note_moved(moved);
 
     PairSums<D> sums;
-    PressureRelaxResult r = relax_at_pressure(sys, p_target, settings, &sums);
+    PressureRelaxResult r = relax_at_pressure(sys, p_target, settings, &sums, &newton_workspace);
     note_failure(step, r);
     StepMeasurement<D> m = measure(sys, sums, r);
 
@@ -331,6 +335,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     // Rows 0..step are in the file: checkpoint when they fill whole chunks of flush_every.
     if ((step + 1) % spec.output.flush_every == 0 || step == n_steps || stopping) {
       sink.on_checkpoint(resume_state(sys.config, step, predictor));
+      newton_workspace.reset();
     }
     if (stopping && step < n_steps) {
       summary.steps_done = step;

@@ -191,6 +191,75 @@ TYPED_TEST(Newton, FindsTheMinimumFireFinds) {
   EXPECT_LT(worst, kSamePositionTol);
 }
 
+// Largest distance between the positions of particles with contacts in `a` and `b`, after
+// removing the mean displacement (a global translation is a zero mode).
+template <int D>
+double largest_difference(const System<D>& a, const System<D>& b) {
+  std::vector<char> touching(a.config.size(), 0);
+  for (const auto& [i, j] : a.list.interior()) {
+    const double sigma = 0.5 * (a.config.diameter[i] + a.config.diameter[j]);
+    if ((a.config.position[i] - a.config.position[j]).norm() < sigma) touching[i] = touching[j] = 1;
+  }
+  Vec<D> shift = Vec<D>::Zero();
+  int count = 0;
+  for (int i = 0; i < a.config.size(); ++i) {
+    if (!touching[i]) continue;
+    shift += b.config.position[i] - a.config.position[i];
+    ++count;
+  }
+  EXPECT_GT(count, a.config.size() / 2);
+  shift /= count;
+  double worst = 0.0;
+  for (int i = 0; i < a.config.size(); ++i) {
+    if (touching[i]) {
+      worst = std::max(worst, (b.config.position[i] - a.config.position[i] - shift).norm());
+    }
+  }
+  return worst;
+}
+
+// A workspace kept from the relaxation of a packing serves the next strain step as the
+// preconditioner of PCG (no new factorisation), and finds the minimum a fresh workspace finds.
+// After reset() the path is the fresh one, bit for bit.
+TYPED_TEST(Newton, KeptWorkspaceFindsTheMinimumAFreshOneFinds) {
+  constexpr int D = TypeParam::value;
+  const Configuration<D> packing = jammed<D>(9);
+  NewtonWorkspace<D> kept;
+  System<D> first = system_of(packing);
+  // Away from the minimum FIRE's 1e-9 relative, so that Newton factorises H at least once.
+  first.config.shear_affine(1e-4, 1e-4);
+  ASSERT_TRUE(newton_relax(first, NewtonParams{}, kTightForceTol, 1000000, &kept).converged);
+  ASSERT_GE(kept.factorizations, 1);
+  const long long factorizations = kept.factorizations;
+
+  Configuration<D> next = first.config;
+  next.shear_affine(1e-4, next.box.strain() + 1e-4);  // the next strain step
+  System<D> by_kept = system_of(next);
+  System<D> by_fresh = system_of(next);
+  const RelaxResult rk = newton_relax(by_kept, NewtonParams{}, kTightForceTol, 1000000, &kept);
+  const RelaxResult rf = newton_relax(by_fresh, NewtonParams{}, kTightForceTol, 1000000);
+  ASSERT_TRUE(rk.converged) << rk.reason;
+  ASSERT_TRUE(rf.converged) << rf.reason;
+  EXPECT_NE(rk.reason.find("newton converged"), std::string::npos) << rk.reason;
+  EXPECT_EQ(kept.factorizations, factorizations) << "the kept factorisation should do";
+  EXPECT_GT(kept.pcg_solves, 0);
+  const double e_kept = by_kept.evaluate_sums().energy;
+  const double e_fresh = by_fresh.evaluate_sums().energy;
+  EXPECT_NEAR(e_kept, e_fresh, kSameEnergyTol * e_fresh);
+  EXPECT_LT(largest_difference(by_fresh, by_kept), kSamePositionTol);
+  this->RecordProperty("pcg_iterations", std::to_string(kept.pcg_iterations));
+
+  kept.reset();
+  System<D> after_reset = system_of(next);
+  System<D> fresh_again = system_of(next);
+  newton_relax(after_reset, NewtonParams{}, kTightForceTol, 1000000, &kept);
+  newton_relax(fresh_again, NewtonParams{}, kTightForceTol, 1000000);
+  ASSERT_EQ(after_reset.config.position.size(), fresh_again.config.position.size());
+  EXPECT_EQ(std::memcmp(after_reset.config.position.data(), fresh_again.config.position.data(),
+                        sizeof(Vec<D>) * fresh_again.config.position.size()),
+            0);
+}
+
 TYPED_TEST(Newton, FallsBackToFireFarFromEquilibrium) {
   constexpr int D = TypeParam::value;
   // A random placement with deep overlaps: Newton's region of validity is far away.
