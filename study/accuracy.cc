@@ -188,18 +188,23 @@ RunComparison compare_runs(const RunTrace& ref, const RunTrace& var) {
   for (std::size_t r : ref_slips) {
     if (r > tracked_until) break;
     ++c.slips_tracked;
-    // The variant slip nearest in strain, not yet matched.
+    // The variant slip nearest in strain within the window, not yet matched (both lists are
+    // sorted: only the window is scanned).
+    const std::size_t window = static_cast<std::size_t>(kMatchWindowSteps);
     std::ptrdiff_t best = -1;
     std::size_t best_distance = std::numeric_limits<std::size_t>::max();
-    for (std::size_t v = 0; v < var_slips.size(); ++v) {
+    for (auto it = std::lower_bound(var_slips.begin(), var_slips.end(),
+                                    r > window ? r - window : 0);
+         it != var_slips.end() && *it <= r + window; ++it) {
+      const auto v = static_cast<std::size_t>(it - var_slips.begin());
       if (used[v]) continue;
-      const std::size_t distance = var_slips[v] > r ? var_slips[v] - r : r - var_slips[v];
+      const std::size_t distance = *it > r ? *it - r : r - *it;
       if (distance < best_distance) {
         best_distance = distance;
         best = static_cast<std::ptrdiff_t>(v);
       }
     }
-    if (best < 0 || best_distance > static_cast<std::size_t>(kMatchWindowSteps)) {
+    if (best < 0) {
       ++c.missed;
       continue;
     }
