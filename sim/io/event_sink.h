@@ -23,8 +23,9 @@ struct ResumeState {
 };
 
 struct RunSummary {
-  std::int64_t steps_done = 0;  // last step completed
-  bool interrupted = false;     // stopped on request after a checkpoint, before the end
+  std::int64_t steps_done =
+      0;                     // last step completed (interrupted: the step a resume continues from)
+  bool interrupted = false;  // stopped on request after a checkpoint, before the end
   bool converged_everywhere = true;
   std::int64_t unconverged_steps = 0;
   std::string first_failure;  // empty when every relaxation converged

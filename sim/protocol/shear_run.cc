@@ -283,6 +283,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
   // next steps) and forgotten after every checkpoint, so that a run resumed from a checkpoint
   // takes the same path as the uninterrupted run.
   NewtonWorkspace<D> newton_workspace;
+  std::int64_t last_checkpoint = start_step;
   long long iterations_since_report = 0;
   std::int64_t steps_since_report = 0;
   const auto shear_start = clock::now();
@@ -333,12 +334,19 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     }
     const bool stopping = stop != nullptr && stop->load();
     // Rows 0..step are in the file: checkpoint when they fill whole chunks of flush_every.
-    if ((step + 1) % spec.output.flush_every == 0 || step == n_steps || stopping) {
+    const bool regular = (step + 1) % spec.output.flush_every == 0 || step == n_steps;
+    // Newton keeps a factorisation from step to step, reset at the regular checkpoints only. A
+    // checkpoint at the step a stop request arrives would resume with a fresh one, off the
+    // uninterrupted path; so a stopped Newton run keeps its last regular checkpoint, and the
+    // resumed run redoes the steps since (at most flush_every - 1), bit for bit.
+    const bool stop_checkpoint = stopping && settings.method != RelaxMethod::kNewton;
+    if (regular || stop_checkpoint) {
       sink.on_checkpoint(resume_state(sys.config, step, predictor));
       newton_workspace.reset();
+      last_checkpoint = step;
     }
     if (stopping && step < n_steps) {
-      summary.steps_done = step;
+      summary.steps_done = last_checkpoint;  // what a resume continues from
       summary.interrupted = true;
       summary.force_evaluations = sys.force_evaluations;
       summary.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();

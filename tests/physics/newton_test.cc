@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -465,6 +466,34 @@ TEST_P(NewtonResume, ContinuesBitForBit) {
 
 INSTANTIATE_TEST_SUITE_P(Shear, NewtonResume, ::testing::Values(2, 3),
                          [](const auto& tp) { return std::to_string(tp.param) + "d"; });
+
+// A stop request between regular checkpoints: the run returns without a checkpoint of its own,
+// and resuming from its last one (step 99) gives the rows of the run that was never stopped.
+TEST(NewtonStop, ResumesFromTheLastRegularCheckpointBitForBit) {
+  const io::SceneSpec spec = shear_scene(2, 32, 0.05, 1e-3, 0.2, "newton",
+                                         "[output]\nflush_every = 50\nprogress_every = 1\n");
+  io::MemorySink full;
+  run_scene(spec, spec.seed, full);
+  std::atomic<bool> stop{false};
+  io::MemorySink stopped;
+  const io::RunSummary s = run_scene(
+      spec, spec.seed, stopped, nullptr,
+      [&](const Progress& p) {
+        if (p.step == 130) stop = true;
+      },
+      &stop);
+  ASSERT_TRUE(s.interrupted);
+  EXPECT_EQ(s.steps_done, 99);  // the step a resume continues from
+  ASSERT_FALSE(stopped.checkpoints.empty());
+  EXPECT_EQ(stopped.checkpoints.back().step, 99);  // no checkpoint at the stop
+  io::MemorySink resumed;
+  run_scene(spec, spec.seed, resumed, &stopped.checkpoints.back());
+  ASSERT_EQ(resumed.rows.size(), static_cast<std::size_t>(spec.n_steps() - 99));
+  for (std::size_t k = 0; k < resumed.rows.size(); ++k) {
+    EXPECT_TRUE(same_bits(resumed.rows[k], full.rows[100 + k])) << "step " << 100 + k;
+    if (::testing::Test::HasFailure()) return;
+  }
+}
 
 }  // namespace
 }  // namespace sim
