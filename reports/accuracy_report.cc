@@ -446,8 +446,8 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
            << (std::isfinite(s.mu_c.value) ? fmt(s.mu_c.value - ref_mu_c.value, 2) : "no fit");
         first = false;
       }
-      md << " (the fits share their packings, so the shift is far better determined than "
-            "either error bar).\n\n";
+      md << ". Both fits rest on the same packings, so their errors are correlated and the "
+            "shift's own error is not the two combined (it is not computed here).\n\n";
     } else {
       md << "No fitted mu_c for the reference at this (d, p~): the ensembles are too small or "
             "the fit did not converge (fit/" +
