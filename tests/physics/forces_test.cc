@@ -20,6 +20,7 @@
 #include "sim/geometry/neighbor_list.h"
 #include "sim/interaction/pair_loop.h"
 #include "sim/protocol/prepare.h"
+#include "tests/support/dims.h"
 
 namespace sim {
 namespace {
@@ -49,12 +50,6 @@ constexpr double kMomentumRelTol = 256 * kEps;
 // Two representations of the same lattice vector differ by round-off in an image shift of size
 // up to ~5 L ~ 50 D_s: 50 * eps ~ 1e-14 in a separation, times K; 1e-12 leaves a margin.
 constexpr double kRepresentationTol = 1e-12;
-
-template <int D>
-struct Dim {
-  static constexpr int value = D;
-};
-using Dims = ::testing::Types<Dim<2>, Dim<3>>;
 
 template <typename T>
 class ForceInvariants : public ::testing::Test {};

@@ -28,6 +28,7 @@
 #include "sim/observe/describe.h"
 #include "sim/protocol/prepare.h"
 #include "sim/protocol/shear_run.h"
+#include "tests/support/run_rows.h"
 
 namespace sim {
 namespace {
@@ -53,17 +54,6 @@ io::SceneSpec make_scene(int dimension, int n, double p_tilde, std::vector<std::
                 p_tilde);
   if (record_all) overrides.insert(overrides.begin(), kRecordAll.begin(), kRecordAll.end());
   return io::parse_scene(text, overrides, "<hard case>");
-}
-
-// Offset of an observable's first value in a row.
-std::size_t column(const io::SceneSpec& spec, std::string_view name) {
-  std::size_t offset = 0;
-  for (const auto& c : series_layout(spec)) {
-    if (c.name == name) return offset;
-    offset += c.width();
-  }
-  ADD_FAILURE() << "not recorded: " << name;
-  return 0;
 }
 
 struct RunResult {

@@ -23,6 +23,8 @@
 #include "sim/io/trajectory_schema.h"
 #include "sim/protocol/prepare.h"
 #include "sim/protocol/shear_run.h"
+#include "tests/support/dims.h"
+#include "tests/support/run_rows.h"
 
 namespace sim {
 namespace {
@@ -49,12 +51,6 @@ constexpr double kTightForceTol = 1e-11;
 constexpr double kSamePositionTol = 1e-6;
 // Energies of two such states differ by ~ N f_tol^2 / lambda_min ~ 1e-16 plus round-off.
 constexpr double kSameEnergyTol = 1e-10;
-
-template <int D>
-struct Dim {
-  static constexpr int value = D;
-};
-using Dims = ::testing::Types<Dim<2>, Dim<3>>;
 
 template <typename T>
 class Newton : public ::testing::Test {};
@@ -302,20 +298,6 @@ io::SceneSpec shear_scene(int dimension, int n, double p_tilde, double d_gamma, 
       "\"contacts_broken\"]\n";
   text += extra;
   return io::parse_scene(text, {"relax.method=" + method}, "<newton test>");
-}
-
-std::size_t column(const io::SceneSpec& spec, std::string_view name) {
-  std::size_t offset = 0;
-  for (const auto& c : series_layout(spec)) {
-    if (c.name == name) return offset;
-    offset += c.width();
-  }
-  ADD_FAILURE() << "not recorded: " << name;
-  return 0;
-}
-
-bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
 }
 
 // Every row converged: finite, p~ in the band, the largest force below tolerance.

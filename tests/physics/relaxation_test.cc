@@ -17,6 +17,7 @@
 #include "sim/dynamics/system.h"
 #include "sim/observe/mechanics.h"
 #include "sim/protocol/prepare.h"
+#include "tests/support/dims.h"
 
 namespace sim {
 namespace {
@@ -46,12 +47,6 @@ constexpr double kSameMinimumEnergyTol = 1e-10;
 // residual of 5e-6 p D gave |d mu| < 1e-5); at 1e-9 p D that is ~1e-8, and p is equal to 1e-8.
 // 1e-7 leaves a factor 10 (measured: ~1e-14).
 constexpr double kSameMinimumMuTol = 1e-7;
-
-template <int D>
-struct Dim {
-  static constexpr int value = D;
-};
-using Dims = ::testing::Types<Dim<2>, Dim<3>>;
 
 template <typename T>
 class Relaxation : public ::testing::Test {};

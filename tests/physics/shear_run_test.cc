@@ -14,6 +14,7 @@
 #include "sim/io/event_sink.h"
 #include "sim/io/scene.h"
 #include "sim/io/trajectory_schema.h"
+#include "tests/support/run_rows.h"
 
 namespace sim {
 namespace {
@@ -44,21 +45,6 @@ io::SceneSpec make_scene(const SceneOptions& o) {
   text += buffer;
   text += o.extra;
   return io::parse_scene(text, "<test scene>");
-}
-
-// Offset of an observable's first value in a row.
-std::size_t column(const io::SceneSpec& spec, std::string_view name) {
-  std::size_t offset = 0;
-  for (const auto& c : series_layout(spec)) {
-    if (c.name == name) return offset;
-    offset += c.width();
-  }
-  ADD_FAILURE() << "not recorded: " << name;
-  return 0;
-}
-
-bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
 }
 
 // Checks every recorded row: all values finite, the strain exactly step * d_gamma, p~ within the

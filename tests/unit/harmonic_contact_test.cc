@@ -11,6 +11,7 @@
 #include "sim/geometry/configuration.h"
 #include "sim/geometry/neighbor_list.h"
 #include "sim/interaction/forces.h"
+#include "tests/support/dims.h"
 
 namespace sim {
 namespace {
@@ -52,12 +53,6 @@ TEST(HarmonicContact, EnergyAndForceVanishContinuouslyAtContact) {
   EXPECT_GE(t.force_over_r, 0.0);
   EXPECT_LT(t.force_over_r, 1e-14);
 }
-
-template <int D>
-struct Dim {
-  static constexpr int value = D;
-};
-using Dims = ::testing::Types<Dim<2>, Dim<3>>;
 
 template <typename T>
 class HarmonicContactPairs : public ::testing::Test {};

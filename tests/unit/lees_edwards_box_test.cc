@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "sim/protocol/prepare.h"  // unit_random
+#include "tests/support/dims.h"
 
 namespace sim {
 namespace {
@@ -22,12 +23,6 @@ constexpr double kEps = std::numeric_limits<double>::epsilon();
 constexpr double kLatticeTol = 1e-11;
 // Ties in "shortest image" between the code and the brute force differ only by round-off.
 constexpr double kLengthTol = 1e-11;
-
-template <int D>
-struct Dim {
-  static constexpr int value = D;
-};
-using Dims = ::testing::Types<Dim<2>, Dim<3>>;
 
 template <typename T>
 class LeesEdwardsBoxTest : public ::testing::Test {};

@@ -16,6 +16,7 @@
 
 #include "sim/interaction/pair_loop.h"
 #include "sim/protocol/prepare.h"  // unit_random, bidisperse_diameters
+#include "tests/support/dims.h"
 
 namespace sim {
 namespace {
@@ -26,12 +27,6 @@ constexpr double kSkin = 0.3;
 // the list's arithmetic and the reference's (different association of the same sums); such
 // marginal pairs are excluded from both sides. Positions are O(10), so round-off is ~1e-14.
 constexpr double kMarginTol = 1e-9;
-
-template <int D>
-struct Dim {
-  static constexpr int value = D;
-};
-using Dims = ::testing::Types<Dim<2>, Dim<3>>;
 
 template <int D>
 using PairKey = std::pair<std::pair<int, int>, std::array<int, D>>;
