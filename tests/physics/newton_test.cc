@@ -24,13 +24,13 @@
 #include "sim/protocol/prepare.h"
 #include "sim/protocol/shear_run.h"
 #include "tests/support/dims.h"
+#include "tests/support/packings.h"
 #include "tests/support/run_rows.h"
 
 namespace sim {
 namespace {
 
 constexpr double kStiffness = 1.0;
-constexpr double kSkin = 0.3;
 constexpr double kPTilde = 0.05;
 constexpr int kN = 32;
 
@@ -56,24 +56,12 @@ template <typename T>
 class Newton : public ::testing::Test {};
 TYPED_TEST_SUITE(Newton, Dims);
 
-template <int D>
-System<D> system_of(const Configuration<D>& c) {
-  return System<D>(c, grain_masses<D>(c.diameter, 1.0), kStiffness, kSkin);
-}
+using testing::system_of;
 
-// A packing at p~ = 0.05 relaxed tightly by FIRE from a dense random placement.
+// A packing at p~ = 0.05, relaxed tightly by FIRE from a dense random placement.
 template <int D>
 Configuration<D> jammed(std::uint64_t seed) {
-  const double phi = D == 2 ? 0.86 : 0.66;
-  System<D> s = system_of(random_placement<D>(kN, 1.4, phi, seed));
-  RelaxSettings settings;
-  settings.force_tol = 1e-9;
-  settings.pressure_tol = 1e-8;
-  settings.max_rescales = 2000;
-  settings.max_scale_step = 1e-2;
-  const auto r = relax_at_pressure<D>(s, kStiffness * kPTilde, settings, nullptr);
-  EXPECT_TRUE(r.converged) << r.reason;
-  return s.config;
+  return testing::jammed<D>(kN, kPTilde, seed);
 }
 
 template <int D>

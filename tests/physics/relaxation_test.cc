@@ -18,6 +18,7 @@
 #include "sim/observe/mechanics.h"
 #include "sim/protocol/prepare.h"
 #include "tests/support/dims.h"
+#include "tests/support/packings.h"
 
 namespace sim {
 namespace {
@@ -52,10 +53,7 @@ template <typename T>
 class Relaxation : public ::testing::Test {};
 TYPED_TEST_SUITE(Relaxation, Dims);
 
-template <int D>
-System<D> system_of(const Configuration<D>& c) {
-  return System<D>(c, grain_masses<D>(c.diameter, 1.0), kStiffness, kSkin);
-}
+using testing::system_of;
 
 RelaxSettings tight_settings(RelaxMethod method) {
   RelaxSettings s;
@@ -67,15 +65,10 @@ RelaxSettings tight_settings(RelaxMethod method) {
   return s;
 }
 
-// A packing at p~ = 0.05, relaxed to the tight tolerances, from a dense random placement.
+// A packing at p~ = 0.05, relaxed tightly by FIRE from a dense random placement.
 template <int D>
 Configuration<D> jammed(std::uint64_t seed) {
-  const double phi = D == 2 ? 0.86 : 0.66;
-  System<D> s = system_of(random_placement<D>(kN, 1.4, phi, seed));
-  RelaxSettings settings = tight_settings(RelaxMethod::kFire);
-  const auto r = relax_at_pressure<D>(s, kStiffness * kPTilde, settings, nullptr);
-  EXPECT_TRUE(r.converged) << r.reason;
-  return s.config;
+  return testing::jammed<D>(kN, kPTilde, seed);
 }
 
 template <int D>
