@@ -80,6 +80,23 @@ void BM_Forces(benchmark::State& state) {
                          benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
+// Runs `steps` strain steps from the prepared packing per iteration; counters: time and force
+// evaluations per strain step.
+void time_strain_steps(benchmark::State& state, const sim::io::SceneSpec& spec,
+                       const sim::io::ResumeState& prepared_state, std::int64_t steps_per_run) {
+  long long evals = 0;
+  for (auto _ : state) {
+    sim::io::MemorySink sink;
+    auto summary = sim::run_scene(spec, 1, sink, &prepared_state);
+    evals += summary.force_evaluations;
+  }
+  const double steps = static_cast<double>(steps_per_run) * static_cast<double>(state.iterations());
+  // Printed in seconds with an SI prefix: "1.2m" is 1.2 ms per strain step.
+  state.counters["per_step"] =
+      benchmark::Counter(steps, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["evals_per_step"] = static_cast<double>(evals) / steps;
+}
+
 template <int D>
 void BM_StrainStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
@@ -90,17 +107,7 @@ void BM_StrainStep(benchmark::State& state) {
   const std::int64_t kSteps = method == "damped_verlet" ? 5 : 20;
   const auto& ck = prepared(D, n, p_tilde);
   auto spec = bench_scene(D, n, p_tilde, method, contacts, kSteps);
-  long long evals = 0;
-  for (auto _ : state) {
-    sim::io::MemorySink sink;
-    auto summary = sim::run_scene(spec, 1, sink, &ck);
-    evals += summary.force_evaluations;
-  }
-  const double steps = static_cast<double>(kSteps) * static_cast<double>(state.iterations());
-  // Printed in seconds with an SI prefix: "1.2m" is 1.2 ms per strain step.
-  state.counters["per_step"] =
-      benchmark::Counter(steps, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
-  state.counters["evals_per_step"] = static_cast<double>(evals) / steps;
+  time_strain_steps(state, spec, ck, kSteps);
 }
 
 // One Newton step's linear algebra on a prepared packing: assembly of H, the symbolic analysis
@@ -147,16 +154,7 @@ void BM_StrainStepMatched(benchmark::State& state) {
   const std::int64_t kSteps = 20;
   const auto& ck = prepared(D, n, p_tilde);
   auto spec = bench_scene(D, n, p_tilde, method, false, kSteps, 6.25e-9);
-  long long evals = 0;
-  for (auto _ : state) {
-    sim::io::MemorySink sink;
-    auto summary = sim::run_scene(spec, 1, sink, &ck);
-    evals += summary.force_evaluations;
-  }
-  const double steps = static_cast<double>(kSteps) * static_cast<double>(state.iterations());
-  state.counters["per_step"] =
-      benchmark::Counter(steps, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
-  state.counters["evals_per_step"] = static_cast<double>(evals) / steps;
+  time_strain_steps(state, spec, ck, kSteps);
 }
 
 void ForceArgs(benchmark::internal::Benchmark* b, int n) {
