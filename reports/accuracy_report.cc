@@ -124,20 +124,28 @@ struct RunRow {
 
 using Group = std::pair<int, double>;  // (d, p~)
 
-// F(mu) of one ensemble: the grid and the values.
+// F(mu) of one ensemble: the grid, the values and their run-to-run standard errors.
 struct Curve {
-  std::vector<double> mu, F;
+  std::vector<double> mu, F, F_se;
 };
 
-// mu where F first falls to 1/2 (linear between grid points), NaN if it never does.
-double crossing(const Curve& c) {
+// mu where F first falls to 1/2 (linear between grid points), NaN if it never does, and its
+// standard error: F's error there over the slope of F.
+struct Crossing {
+  double mu = kNaN;
+  double error = kNaN;
+};
+
+Crossing crossing(const Curve& c) {
   for (std::size_t i = 1; i < c.mu.size(); ++i) {
     if (c.F[i - 1] >= 0.5 && c.F[i] < 0.5) {
       const double t = (c.F[i - 1] - 0.5) / (c.F[i - 1] - c.F[i]);
-      return c.mu[i - 1] + t * (c.mu[i] - c.mu[i - 1]);
+      const double slope = (c.F[i - 1] - c.F[i]) / (c.mu[i] - c.mu[i - 1]);
+      const double se = c.F_se[i - 1] + t * (c.F_se[i] - c.F_se[i - 1]);
+      return {c.mu[i - 1] + t * (c.mu[i] - c.mu[i - 1]), se / slope};
     }
   }
-  return kNaN;
+  return {};
 }
 
 std::map<std::tuple<int, double, int>, Curve> read_f(const fs::path& file) {
@@ -146,11 +154,12 @@ std::map<std::tuple<int, double, int>, Curve> read_f(const fs::path& file) {
   const Csv csv = read_csv(file);
   const std::size_t cd = csv.column("d", file), cn = csv.column("N", file),
                     cp = csv.column("p_tilde", file), cm = csv.column("mu", file),
-                    cf = csv.column("F", file);
+                    cf = csv.column("F", file), ce = csv.column("F_se", file);
   for (const auto& r : csv.rows) {
     auto& c = out[{std::stoi(r[cd]), to_number(r[cp]), std::stoi(r[cn])}];
     c.mu.push_back(to_number(r[cm]));
     c.F.push_back(to_number(r[cf]));
+    c.F_se.push_back(to_number(r[ce]));
   }
   return out;
 }
@@ -165,9 +174,10 @@ struct Summary {
   double speedup = kNaN;                         // median of reference CPU / CPU, all runs
   double max_dmu = kNaN, rms_dmu = kNaN, worst_dmu = kNaN;
   long long tracked = 0, located = 0, mislocated = 0, missed = 0, spurious = 0;
-  double slip_ratio = kNaN;  // slips / reference slips, whole runs
-  double f_shift = kNaN;     // mean over N of mu_50 - mu_50(ref)
-  double f_max_diff = kNaN;  // max over N and mu of |F - F_ref|
+  double slip_ratio = kNaN;     // slips / reference slips, whole runs
+  double f_shift = kNaN;        // mean over N of mu_50 - mu_50(ref)
+  double f_shift_error = kNaN;  // its error if the two ensembles were independent (a bound)
+  double f_max_diff = kNaN;     // max over N and mu of |F - F_ref|
   Estimate mu_c, mu_c_ref;
   bool acceptable = false;
   std::string why_not;
@@ -319,12 +329,16 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
         s.slip_ratio = ref_slips > 0 ? slips / ref_slips : kNaN;
         // F(mu) against the reference's, ensemble by ensemble.
         std::vector<double> shifts;
+        double variance = 0.0;
         double max_diff = kNaN;
         for (const auto& [key, c] : curves[v.name]) {
           if (std::get<0>(key) != g.first || std::get<1>(key) != g.second) continue;
           const auto rc = curves[reference.name].find(key);
           if (rc == curves[reference.name].end()) continue;
-          shifts.push_back(crossing(c) - crossing(rc->second));
+          const Crossing a = crossing(c);
+          const Crossing b = crossing(rc->second);
+          shifts.push_back(a.mu - b.mu);
+          if (std::isfinite(a.mu - b.mu)) variance += a.error * a.error + b.error * b.error;
           for (std::size_t i = 0; i < c.mu.size() && i < rc->second.mu.size(); ++i) {
             if (c.mu[i] != rc->second.mu[i]) continue;
             const double d = std::abs(c.F[i] - rc->second.F[i]);
@@ -340,6 +354,7 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
           }
         }
         s.f_shift = n > 0 ? sum / n : kNaN;
+        s.f_shift_error = n > 0 ? std::sqrt(variance) / n : kNaN;
         s.f_max_diff = max_diff;
       }
       s.mu_c = mu_c_of(v.name, g);
@@ -348,7 +363,13 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
       std::vector<std::string> fails;
       if (!v.reference) {
         if (!(s.max_dmu <= kMaxMuError)) fails.push_back("mu error " + fmt(s.max_dmu, 2));
-        if (!(std::abs(s.f_shift) <= kMaxFShift)) fails.push_back("F shift " + fmt(s.f_shift, 2));
+        if (!(std::abs(s.f_shift) <= kMaxFShift)) {
+          // Within twice its error: the variant left the reference's path early, and the two
+          // ensembles are nearly independent samples; a larger one would decide.
+          const bool within = std::abs(s.f_shift) < 2.0 * s.f_shift_error;
+          fails.push_back("F shift " + fmt(s.f_shift, 2) + " ± " + fmt(s.f_shift_error, 2) +
+                          (within ? " (within its error: undecided at this ensemble size)" : ""));
+        }
         if (s.miss_fraction() > kMaxSlipMissFraction) {
           fails.push_back("slips missed/mislocated " + percent(s.miss_fraction()));
         }
@@ -408,7 +429,8 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
     Table t{{"variant", "CPU s / strain (N_max)", "wall s / strain", "force evals / strain",
              "speed-up vs ref", "max |dmu| before 1st slip (median)", "rms |dmu| (median)",
              "worst max |dmu|", "slips followed", "located", "mislocated", "missed", "spurious",
-             "slip count / ref", "shift of mu at F=1/2", "max |dF|", "mu_c", "acceptable"},
+             "slip count / ref", "shift of mu at F=1/2", "its error (bound)", "max |dF|", "mu_c",
+             "acceptable"},
             {}};
     for (const auto& s : summaries) {
       if (s.d != g.first || s.p != g.second) continue;
@@ -420,8 +442,8 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
            is_ref ? "-" : std::to_string(s.located), is_ref ? "-" : std::to_string(s.mislocated),
            is_ref ? "-" : std::to_string(s.missed), is_ref ? "-" : std::to_string(s.spurious),
            fmt(s.slip_ratio, 3), is_ref ? "0" : fmt(s.f_shift, 2),
-           is_ref ? "0" : fmt(s.f_max_diff, 2), with_error(s.mu_c),
-           is_ref ? "reference" : (s.acceptable ? "yes" : "no: " + s.why_not)});
+           is_ref ? "-" : fmt(s.f_shift_error, 2), is_ref ? "0" : fmt(s.f_max_diff, 2),
+           with_error(s.mu_c), is_ref ? "reference" : (s.acceptable ? "yes" : "no: " + s.why_not)});
     }
     char name[64];
     std::snprintf(name, sizeof name, "accuracy_d%d_p%g", g.first, g.second);
