@@ -193,8 +193,8 @@ RunComparison compare_runs(const RunTrace& ref, const RunTrace& var) {
     const std::size_t window = static_cast<std::size_t>(kMatchWindowSteps);
     std::ptrdiff_t best = -1;
     std::size_t best_distance = std::numeric_limits<std::size_t>::max();
-    for (auto it = std::lower_bound(var_slips.begin(), var_slips.end(),
-                                    r > window ? r - window : 0);
+    for (auto it =
+             std::lower_bound(var_slips.begin(), var_slips.end(), r > window ? r - window : 0);
          it != var_slips.end() && *it <= r + window; ++it) {
       const auto v = static_cast<std::size_t>(it - var_slips.begin());
       if (used[v]) continue;

@@ -81,7 +81,8 @@ TEST_F(Cli, BadScenesFailBeforeAnyWorkNamingTheKey) {
       {"dimension = 2\nN = 32\np_tilde = 0.05\nd_gamma = 0\n", "d_gamma"},
       {"dimension = 2\nN = \"many\"\np_tilde = 0.05\n", "N"},
       {"dimension = 2\nN = 32\np_tilde = 0.05\np_tilda = 1\n", "p_tilda"},
-      {"dimension = 2\nN = 32\np_tilde = 0.05\n[relax]\nmethod = \"conjugate_gradient\"\n", "relax.method"},
+      {"dimension = 2\nN = 32\np_tilde = 0.05\n[relax]\nmethod = \"conjugate_gradient\"\n",
+       "relax.method"},
   }};
   for (const auto& [body, key] : cases) {
     const Result r = run("simulate --scene " + scene(body) + " --out " + (dir_ / "out").string());
