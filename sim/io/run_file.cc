@@ -626,18 +626,35 @@ const RunHeader& RunFileWriter::header() const { return impl_->header; }
 RunFileWriter RunFileWriter::create(const fs::path& path, const RunHeader& header) {
   validate_header(header);
   if (fs::exists(path)) throw RunFileError(path.string() + ": exists; will not overwrite it");
+  // The file is built under a temporary name and appears at `path` only with its whole layout
+  // written and flushed, so that a writer killed while creating it never leaves a file at
+  // `path` that is not a run file (a resume or re-run would have to refuse it).
+  fs::path temporary = path;
+  temporary += ".create.tmp";
   auto impl = std::make_unique<Impl>();
   impl->path = path;
   impl->header = header;
-  impl->file = h5::File::create(path);
+  std::error_code ignored;
+  fs::remove(temporary, ignored);  // left by a writer killed while creating
+  impl->file = h5::File::create(temporary);
   try {
     create_layout(impl->file, header);
     impl->file.start_swmr_write();
     impl->layout = open_layout(impl->file, header.series, header.snapshots);
+    impl->file.flush();
+    fsync_path(temporary, false);
+    // link() fails if `path` appeared meanwhile: never replace another writer's file.
+    if (::link(temporary.c_str(), path.c_str()) != 0) {
+      const int error = errno;
+      throw RunFileError(path.string() + (error == EEXIST ? ": exists; will not overwrite it"
+                                                          : ": cannot create: " +
+                                                                std::string(std::strerror(error))));
+    }
+    fs::remove(temporary);
+    fsync_path(path.has_parent_path() ? path.parent_path() : fs::path("."), true);
   } catch (...) {
     impl.reset();
-    std::error_code ignored;
-    fs::remove(path, ignored);  // a file this call created and never completed
+    fs::remove(temporary, ignored);  // a file this call created and never completed
     throw;
   }
   for (const SeriesSpec& s : header.series) impl->row_size += s.row_size();

@@ -100,7 +100,9 @@ class RunFileError : public std::runtime_error {
 class RunFileWriter {
  public:
   // Creates `path` (throws if it exists), writes the header and every object the run will
-  // need, and enters SWMR write mode. Throws std::invalid_argument on an inconsistent header.
+  // need, and enters SWMR write mode. The file is built as path + ".create.tmp" and linked to
+  // `path` once complete and flushed, so `path` is always a readable run file. Throws
+  // std::invalid_argument on an inconsistent header.
   static RunFileWriter create(const std::filesystem::path& path, const RunHeader& header);
 
   // Reopens a partial run: reads its newest valid checkpoint, writes a fresh file holding the

@@ -240,9 +240,13 @@ TEST_F(StudyTest, KilledStudyResumesWithoutLossOrRepetition) {
   ASSERT_LT(before, static_cast<int>(entries.size())) << "killed too late to test anything";
   std::map<std::string, fs::file_time_type> stamps;
   for (const auto& e : entries) {
-    if (fs::exists(killed / e.run_file) &&
-        sim::io::RunFileReader::open(killed / e.run_file).complete()) {
-      stamps[e.run_file] = fs::last_write_time(killed / e.run_file);
+    // A runner killed while creating a file can leave one without an HDF5 signature yet.
+    try {
+      if (fs::exists(killed / e.run_file) &&
+          sim::io::RunFileReader::open(killed / e.run_file).complete()) {
+        stamps[e.run_file] = fs::last_write_time(killed / e.run_file);
+      }
+    } catch (const std::exception&) {
     }
   }
   run_cli("study " + study_file.string() + " --out " + killed.string() +
