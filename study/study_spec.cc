@@ -3,6 +3,7 @@
 #include <toml++/toml.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <set>
@@ -275,6 +276,30 @@ StudySpec parse_study(std::string_view text, std::string_view source) {
             spec.runs.push_back(std::move(run));
           }
         }
+      }
+    }
+  }
+  // Every variant is compared with the reference at the strains both hold: one strain step must
+  // be a whole multiple of the other, checked now rather than after the runs.
+  if (const Variant* ref = spec.reference()) {
+    double ref_step = 0.0;
+    for (const auto& run : spec.runs) {
+      if (run.variant == ref->name) {
+        ref_step = run.scene.d_gamma;
+        break;
+      }
+    }
+    for (const auto& v : spec.variants) {
+      const auto run = std::find_if(spec.runs.begin(), spec.runs.end(),
+                                    [&](const PlannedRun& r) { return r.variant == v.name; });
+      if (v.reference || run == spec.runs.end()) continue;
+      const double step = run->scene.d_gamma;
+      const double ratio = step >= ref_step ? step / ref_step : ref_step / step;
+      if (std::abs(ratio - std::round(ratio)) > 1e-9 * ratio) {
+        fail(source, "variant '" + v.name + "': d_gamma " + common::short_number(step) +
+                         " and the reference's " + common::short_number(ref_step) +
+                         " must be whole multiples of each other (runs are compared at the "
+                         "strains both hold)");
       }
     }
   }

@@ -91,7 +91,7 @@ TEST(AccuracyStudySpec, VariantsMultiplyTheRunsReferenceFirst) {
 TEST(AccuracyStudySpec, ErrorsNameTheProblem) {
   const std::string head =
       "[study]\nruns = 1\n[scene]\ndimension = 2\n[sweep]\nN = [8]\np_tilde = [0.1]\n";
-  const std::array<std::pair<std::string, const char*>, 7> cases = {{
+  const std::array<std::pair<std::string, const char*>, 8> cases = {{
       {head + "[[variant]]\nname = \"a\"\n", "exactly one variant must have reference = true"},
       {head + "[[variant]]\nname = \"a\"\nreference = true\n[[variant]]\nname = \"b\"\n"
               "reference = true\n",
@@ -105,6 +105,9 @@ TEST(AccuracyStudySpec, ErrorsNameTheProblem) {
       {"[study]\nruns = 1\n[scene]\ndimension = 2\n[sweep]\ndimension = [2, 4]\nN = [8]\n"
        "p_tilde = [0.1]\n",
        "sweep.dimension"},
+      {head + "[[variant]]\nname = \"r\"\nreference = true\n[[variant]]\nname = \"v\"\n"
+              "d_gamma = 1.5e-4\n",
+       "must be whole multiples"},
   }};
   for (const auto& [text, what] : cases) {
     try {
