@@ -292,7 +292,12 @@ StudySpec parse_study(std::string_view text, std::string_view source) {
     for (const auto& v : spec.variants) {
       const auto run = std::find_if(spec.runs.begin(), spec.runs.end(),
                                     [&](const PlannedRun& r) { return r.variant == v.name; });
-      if (v.reference || run == spec.runs.end()) continue;
+      if (run == spec.runs.end()) continue;
+      if (!run->scene.records("stress_ratio")) {
+        fail(source, "variant '" + v.name +
+                         "': record must include stress_ratio (runs are compared by it)");
+      }
+      if (v.reference) continue;
       const double step = run->scene.d_gamma;
       const double ratio = step >= ref_step ? step / ref_step : ref_step / step;
       if (std::abs(ratio - std::round(ratio)) > 1e-9 * ratio) {

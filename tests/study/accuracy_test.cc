@@ -91,7 +91,7 @@ TEST(AccuracyStudySpec, VariantsMultiplyTheRunsReferenceFirst) {
 TEST(AccuracyStudySpec, ErrorsNameTheProblem) {
   const std::string head =
       "[study]\nruns = 1\n[scene]\ndimension = 2\n[sweep]\nN = [8]\np_tilde = [0.1]\n";
-  const std::array<std::pair<std::string, const char*>, 8> cases = {{
+  const std::array<std::pair<std::string, const char*>, 9> cases = {{
       {head + "[[variant]]\nname = \"a\"\n", "exactly one variant must have reference = true"},
       {head + "[[variant]]\nname = \"a\"\nreference = true\n[[variant]]\nname = \"b\"\n"
               "reference = true\n",
@@ -108,6 +108,8 @@ TEST(AccuracyStudySpec, ErrorsNameTheProblem) {
       {head + "[[variant]]\nname = \"r\"\nreference = true\n[[variant]]\nname = \"v\"\n"
               "d_gamma = 1.5e-4\n",
        "must be whole multiples"},
+      {head + "[[variant]]\nname = \"r\"\nreference = true\nrecord = [\"p_tilde\"]\n",
+       "record must include stress_ratio"},
   }};
   for (const auto& [text, what] : cases) {
     try {
