@@ -68,6 +68,8 @@ function(ys_library name dir)
   target_link_libraries(${name} PRIVATE ys_options)
 endfunction()
 
+ys_library(ys_common common)
+
 ys_library(ys_h5 h5)
 target_link_libraries(ys_h5 PUBLIC HDF5::HDF5)
 
@@ -81,11 +83,13 @@ foreach(stage pipeline fits)
   endif()
 endforeach()
 if(TARGET ys_pipeline)
-  target_link_libraries(ys_pipeline PUBLIC ys_h5 PRIVATE tomlplusplus::tomlplusplus Threads::Threads)
+  target_link_libraries(ys_pipeline PUBLIC ys_h5 ys_common
+                                    PRIVATE tomlplusplus::tomlplusplus Threads::Threads)
 endif()
 if(TARGET ys_fits)
   find_package(Ceres REQUIRED)
-  target_link_libraries(ys_fits PUBLIC Ceres::ceres PRIVATE Boost::program_options HDF5::HDF5)
+  target_link_libraries(ys_fits PUBLIC Ceres::ceres ys_common
+                                PRIVATE Boost::program_options HDF5::HDF5)
 endif()
 
 find_package(nlohmann_json 3 REQUIRED)

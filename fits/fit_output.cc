@@ -4,7 +4,8 @@
 #include <cstdio>
 #include <sstream>
 
-#include "fits/json_writer.h"
+#include "common/format.h"
+#include "common/json_writer.h"
 
 namespace fits {
 namespace {
@@ -23,7 +24,7 @@ std::string format(double x, int precision = 4) {
   return s.str();
 }
 
-void observables_array(JsonWriter& json, const std::array<bool, kNumObservables>& set) {
+void observables_array(common::JsonWriter& json, const std::array<bool, kNumObservables>& set) {
   json.begin_array();
   for (const Observable o : kAllObservables) {
     if (set[static_cast<std::size_t>(index_of(o))]) json.value(observable_name(o));
@@ -31,13 +32,13 @@ void observables_array(JsonWriter& json, const std::array<bool, kNumObservables>
   json.end_array();
 }
 
-void sizes_array(JsonWriter& json, const std::vector<std::int64_t>& sizes) {
+void sizes_array(common::JsonWriter& json, const std::vector<std::int64_t>& sizes) {
   json.begin_array();
   for (const std::int64_t n : sizes) json.value(n);
   json.end_array();
 }
 
-void write_settings(JsonWriter& json, const StudyOptions& o) {
+void write_settings(common::JsonWriter& json, const StudyOptions& o) {
   json.begin_object();
   json.key("observables");
   observables_array(json, o.observables);
@@ -85,7 +86,7 @@ void write_settings(JsonWriter& json, const StudyOptions& o) {
   json.end_object();
 }
 
-void write_counts(JsonWriter& json, const RowCounts& c) {
+void write_counts(common::JsonWriter& json, const RowCounts& c) {
   json.begin_object();
   json.key("total").value(c.total);
   json.key("usable").value(c.usable);
@@ -97,7 +98,7 @@ void write_counts(JsonWriter& json, const RowCounts& c) {
   json.end_object();
 }
 
-void write_parameters(JsonWriter& json, const FitResult& fit) {
+void write_parameters(common::JsonWriter& json, const FitResult& fit) {
   const bool failed = fit.status == FitStatus::kFailed;
   json.begin_object();
   for (const Parameter p : kAllParameters) {
@@ -129,8 +130,8 @@ void write_parameters(JsonWriter& json, const FitResult& fit) {
   json.end_object();
 }
 
-void write_scaling_functions(JsonWriter& json, const FitResult& fit, const GroupResult& group,
-                             const StudyOptions* options) {
+void write_scaling_functions(common::JsonWriter& json, const FitResult& fit,
+                             const GroupResult& group, const StudyOptions* options) {
   json.begin_object();
   for (const Observable o : kAllObservables) {
     if (!fit.spec.has(o)) continue;
@@ -161,7 +162,7 @@ void write_scaling_functions(JsonWriter& json, const FitResult& fit, const Group
   json.end_object();
 }
 
-void write_fit(JsonWriter& json, const FitResult& fit, const GroupResult& group,
+void write_fit(common::JsonWriter& json, const FitResult& fit, const GroupResult& group,
                const StudyOptions* options) {
   json.begin_object();
   json.key("id").value(fit.spec.id());
@@ -226,7 +227,7 @@ void write_fit(JsonWriter& json, const FitResult& fit, const GroupResult& group,
   json.end_object();
 }
 
-void write_selection_body(JsonWriter& json, const Selection& s, const GroupResult& group) {
+void write_selection_body(common::JsonWriter& json, const Selection& s, const GroupResult& group) {
   json.key("observables").begin_array();
   if (s.fit >= 0) {
     for (const Observable o : kAllObservables) {
@@ -280,7 +281,7 @@ std::string format_with_error(double value, double error) {
 }
 
 std::string fit_json(const std::vector<GroupResult>& groups, const OutputContext& context) {
-  JsonWriter json;
+  common::JsonWriter json;
   json.begin_object();
   json.key("format").value("yieldscale fit");
   json.key("format_version").value(1);

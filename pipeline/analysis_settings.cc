@@ -9,7 +9,8 @@
 #include <memory>
 #include <sstream>
 
-#include "pipeline/json_writer.h"
+#include "common/format.h"
+#include "common/json_writer.h"
 
 namespace pipeline {
 namespace {
@@ -257,7 +258,7 @@ AnalysisSettings load_analysis_settings(const std::optional<std::filesystem::pat
 }
 
 std::string to_json(const AnalysisSettings& s) {
-  JsonWriter json;
+  common::JsonWriter json;
   json.begin_object();
   json.key("gamma_cut").value(s.gamma_cut);
   if (s.mu_from_list) {
@@ -290,16 +291,16 @@ std::string to_json(const AnalysisSettings& s) {
 }
 
 std::string fingerprint(const AnalysisSettings& s) {
-  std::string text = "gamma_cut=" + format_double(s.gamma_cut) + ";mu=";
-  for (const double mu : s.mu_grid.values()) text += format_double(mu) + ",";
-  text +=
-      ";slip_threshold=" + (s.slip_threshold ? format_double(*s.slip_threshold)
-                                             : "auto*" + format_double(kSlipThresholdPerForceTol));
+  std::string text = "gamma_cut=" + common::round_trip(s.gamma_cut) + ";mu=";
+  for (const double mu : s.mu_grid.values()) text += common::round_trip(mu) + ",";
+  text += ";slip_threshold=" + (s.slip_threshold
+                                    ? common::round_trip(*s.slip_threshold)
+                                    : "auto*" + common::round_trip(kSlipThresholdPerForceTol));
   text += ";count_adjacent=" + std::to_string(s.count_adjacent);
-  text += ";slip_hist=" + format_double(s.slip_histogram.min) + "," +
-          format_double(s.slip_histogram.max) + "," +
+  text += ";slip_hist=" + common::round_trip(s.slip_histogram.min) + "," +
+          common::round_trip(s.slip_histogram.max) + "," +
           std::to_string(s.slip_histogram.bins_per_decade);
-  text += ";contacts_gamma_bin=" + format_double(s.contacts_gamma_bin);
+  text += ";contacts_gamma_bin=" + common::round_trip(s.contacts_gamma_bin);
   return text;
 }
 

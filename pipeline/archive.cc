@@ -12,7 +12,8 @@
 #include <system_error>
 #include <thread>
 
-#include "pipeline/json_writer.h"
+#include "common/format.h"
+#include "common/json_writer.h"
 #include "pipeline/per_run_layer.h"
 #include "pipeline/result_cache.h"
 #include "pipeline/table_writer.h"
@@ -134,7 +135,7 @@ std::vector<MixedSetting> find_mixed_settings(const std::vector<RunResult>& runs
 }
 
 std::string provenance_json(const AnalyzeReport& report, const AnalyzeRequest& request) {
-  JsonWriter json;
+  common::JsonWriter json;
   json.begin_object();
   json.key("program").begin_object();
   json.key("name").value("yieldscale analyze");
@@ -509,8 +510,9 @@ std::string format_summary(const AnalyzeReport& report, const AnalyzeRequest& re
     out << line;
   }
   for (const EnsembleSummary& e : report.tables.ensembles) {
-    out << "  d=" << e.key.dimension << " N=" << e.key.N << " p~=" << format_double(e.key.p_tilde)
-        << ": " << e.n_runs << " runs, " << e.n_states << " states";
+    out << "  d=" << e.key.dimension << " N=" << e.key.N
+        << " p~=" << common::round_trip(e.key.p_tilde) << ": " << e.n_runs << " runs, "
+        << e.n_states << " states";
     if (e.n_with_contacts > 0) out << ", " << e.n_with_contacts << " with contacts";
     if (e.censored_mu_points > 0) {
       out << "; gamma_ms censored at " << e.censored_mu_points << " of "

@@ -11,9 +11,10 @@
 #include <string>
 #include <vector>
 
+#include "common/format.h"
+#include "common/json_writer.h"
 #include "pipeline/analysis_settings.h"
 #include "pipeline/archive.h"
-#include "pipeline/json_writer.h"
 
 namespace pipeline {
 namespace {
@@ -55,15 +56,15 @@ std::string join_command(int argc, char** argv) {
 }
 
 std::string settings_line(const AnalysisSettings& s) {
-  std::string line = "settings: gamma_cut=" + format_double(s.gamma_cut) + " mu=";
+  std::string line = "settings: gamma_cut=" + common::round_trip(s.gamma_cut) + " mu=";
   if (s.mu_from_list) {
     line += "list";
   } else {
-    line +=
-        format_double(s.mu_min) + ":" + format_double(s.mu_step) + ":" + format_double(s.mu_max);
+    line += common::round_trip(s.mu_min) + ":" + common::round_trip(s.mu_step) + ":" +
+            common::round_trip(s.mu_max);
   }
   line += " (" + std::to_string(s.mu_grid.size()) + " points) slip_threshold=" +
-          (s.slip_threshold ? format_double(*s.slip_threshold) : std::string("auto")) +
+          (s.slip_threshold ? common::round_trip(*s.slip_threshold) : std::string("auto")) +
           " count_adjacent=" + (s.count_adjacent ? "true" : "false") +
           " allow_mixed=" + (s.allow_mixed ? "true" : "false") +
           " include_incomplete=" + (s.include_incomplete ? "true" : "false");

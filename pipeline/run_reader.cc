@@ -11,9 +11,10 @@
 #include <system_error>
 #include <vector>
 
+#include "common/format.h"
+#include "common/json_writer.h"
 #include "h5/file.h"
 #include "pipeline/chunk_codec.h"
-#include "pipeline/json_writer.h"
 #include "sim/io/trajectory_schema.h"
 
 namespace pipeline {
@@ -72,7 +73,7 @@ std::string attribute_text(const h5::Group& group, const std::string& name) {
     case h5::AttributeKind::kUInt64:
       return std::to_string(group.read_uint64_attribute(name));
     case h5::AttributeKind::kDouble:
-      return format_double(group.read_double_attribute(name));
+      return common::round_trip(group.read_double_attribute(name));
     case h5::AttributeKind::kString:
       return group.read_string_attribute(name);
     default:
@@ -96,7 +97,7 @@ void flatten(const toml::table& table, const std::string& prefix,
     const auto scalar = [](const toml::node& n) -> std::string {
       if (const auto* b = n.as_boolean()) return b->get() ? "true" : "false";
       if (const auto* i = n.as_integer()) return std::to_string(i->get());
-      if (const auto* f = n.as_floating_point()) return format_double(f->get());
+      if (const auto* f = n.as_floating_point()) return common::round_trip(f->get());
       if (const auto* t = n.as_string()) return t->get();
       return "<not a scalar>";
     };
@@ -368,7 +369,7 @@ void require_finite(const Series& series, std::size_t first_row, const fs::path&
     if (!std::isfinite(series.rows[i])) {
       fail(RunProblem::kNonFinite,
            path.string() + ":" + observable_path(series.name, schema::kValue) + ": " +
-               format_double(series.rows[i]) + " in row " + std::to_string(first_row + i));
+               common::round_trip(series.rows[i]) + " in row " + std::to_string(first_row + i));
     }
   }
 }
@@ -469,7 +470,8 @@ RunReader RunReader::open(const fs::path& path, const RunReaderOptions& options)
     }
     const double p_tilde = attributes.number("p_tilde");
     if (!(p_tilde > 0.0) || !std::isfinite(p_tilde)) {
-      fail(RunProblem::kBadValue, parameters.where() + ": p_tilde = " + format_double(p_tilde));
+      fail(RunProblem::kBadValue,
+           parameters.where() + ": p_tilde = " + common::round_trip(p_tilde));
     }
     info.key = EnsembleKey{static_cast<int>(dimension), static_cast<int>(n), p_tilde};
     if (attributes.has("d_gamma")) info.d_gamma = attributes.number("d_gamma");

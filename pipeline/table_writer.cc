@@ -4,7 +4,8 @@
 #include <stdexcept>
 #include <system_error>
 
-#include "pipeline/json_writer.h"
+#include "common/format.h"
+#include "common/json_writer.h"
 
 namespace pipeline {
 namespace {
@@ -17,7 +18,7 @@ class CsvText {
   }
   CsvText& operator<<(double x) {
     separate();
-    text_ += format_double(x);
+    text_ += common::round_trip(x);
     return *this;
   }
   CsvText& operator<<(std::int64_t x) {

@@ -14,10 +14,11 @@
 #include <utility>
 #include <vector>
 
+#include "common/format.h"
+
 namespace sim::io {
 namespace {
 
-using detail::format_double;
 using detail::parse_double;
 using detail::parse_integer;
 
@@ -137,7 +138,7 @@ class ExtxyzReader {
         r[k] = number(tokens[position->first + k], "a position");
       }
       const double rad = number(tokens[radius->first], "the radius");
-      if (rad <= 0.0) fail(line_, "radius must be positive, found " + format_double(rad));
+      if (rad <= 0.0) fail(line_, "radius must be positive, found " + common::round_trip(rad));
       snapshot.diameter.push_back(2.0 * rad);
       snapshot.position.push_back(r[0]);
       snapshot.position.push_back(r[1]);
@@ -146,8 +147,8 @@ class ExtxyzReader {
       } else if (!plane_z) {
         plane_z = std::make_pair(r[2], line_);
       } else if (r[2] != plane_z->first) {
-        fail(line_, "pbc=\"T T F\" (2D) but z = " + format_double(r[2]) +
-                        " differs from z = " + format_double(plane_z->first) + " at line " +
+        fail(line_, "pbc=\"T T F\" (2D) but z = " + common::round_trip(r[2]) +
+                        " differs from z = " + common::round_trip(plane_z->first) + " at line " +
                         std::to_string(plane_z->second));
       }
     }
@@ -278,20 +279,20 @@ void write_extxyz(const Snapshot& snapshot, std::ostream& out) {
   detail::validate_for_writing(snapshot);
   const auto dim = static_cast<std::size_t>(snapshot.dimension);
   const double length_z = dim == 3 ? snapshot.box_lengths[2] : 1.0;
-  const std::string strain = format_double(snapshot.strain);
+  const std::string strain = common::round_trip(snapshot.strain);
   std::ostringstream text;
   text << snapshot.size() << '\n';
-  text << "Lattice=\"" << format_double(snapshot.box_lengths[0]) << " 0 0 "
-       << format_double(snapshot.offset) << ' ' << format_double(snapshot.box_lengths[1])
-       << " 0 0 0 " << format_double(length_z) << "\" Properties=type:S:1:pos:R:3:radius:R:1"
+  text << "Lattice=\"" << common::round_trip(snapshot.box_lengths[0]) << " 0 0 "
+       << common::round_trip(snapshot.offset) << ' ' << common::round_trip(snapshot.box_lengths[1])
+       << " 0 0 0 " << common::round_trip(length_z) << "\" Properties=type:S:1:pos:R:3:radius:R:1"
        << " Time=" << strain << " step=" << snapshot.step << " strain=" << strain << " pbc=\""
        << (dim == 3 ? "T T T" : "T T F") << "\"\n";
   for (std::size_t i = 0; i < snapshot.size(); ++i) {
     const double d = snapshot.diameter[i];
     const double* r = &snapshot.position[i * dim];
-    text << (d < detail::kSpeciesDiameterThreshold ? 'S' : 'L') << ' ' << format_double(r[0]) << ' '
-         << format_double(r[1]) << ' ' << (dim == 3 ? format_double(r[2]) : "0") << ' '
-         << format_double(0.5 * d) << '\n';
+    text << (d < detail::kSpeciesDiameterThreshold ? 'S' : 'L') << ' ' << common::round_trip(r[0])
+         << ' ' << common::round_trip(r[1]) << ' ' << (dim == 3 ? common::round_trip(r[2]) : "0")
+         << ' ' << common::round_trip(0.5 * d) << '\n';
   }
   out << text.str();
 }

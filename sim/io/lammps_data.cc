@@ -16,6 +16,8 @@
 #include <utility>
 #include <vector>
 
+#include "common/format.h"
+
 namespace sim::io {
 
 FormatError::FormatError(std::string source, int line, const std::string& message)
@@ -44,13 +46,6 @@ std::optional<long long> parse_integer(std::string_view token) {
   auto [ptr, error] = std::from_chars(token.data(), end, value);
   if (error != std::errc() || ptr != end) return std::nullopt;
   return value;
-}
-
-std::string format_double(double value) {
-  std::array<char, 32> buffer{};
-  auto [ptr, error] = std::to_chars(buffer.data(), buffer.data() + buffer.size(), value);
-  (void)error;  // 32 characters hold any double in shortest form
-  return std::string(buffer.data(), ptr);
 }
 
 double wrap_offset(double shift, double length_x) {
@@ -120,7 +115,7 @@ void validate_for_writing(const Snapshot& snapshot) {
   for (std::size_t i = 0; i < snapshot.size(); ++i) {
     const double d = snapshot.diameter[i];
     if (!std::isfinite(d) || d <= 0.0) {
-      fail("diameter of particle " + std::to_string(i) + " is " + format_double(d) +
+      fail("diameter of particle " + std::to_string(i) + " is " + common::round_trip(d) +
            ", expected a finite positive value");
     }
   }
@@ -136,7 +131,6 @@ void validate_for_writing(const Snapshot& snapshot) {
 
 namespace {
 
-using detail::format_double;
 using detail::parse_double;
 using detail::parse_integer;
 
@@ -355,8 +349,8 @@ class DataFileReader {
         const double lo = number(line, tokens[0], keyword.substr(0, 3));
         const double hi = number(line, tokens[1], keyword.substr(4, 3));
         if (!(hi > lo)) {
-          fail(line.number, "'" + keyword + "' needs hi > lo, found " + format_double(lo) + " " +
-                                format_double(hi));
+          fail(line.number, "'" + keyword + "' needs hi > lo, found " + common::round_trip(lo) +
+                                " " + common::round_trip(hi));
         }
         header_.bounds[axis] = std::make_pair(lo, hi);
       } else if (keyword == "xy xz yz") {
@@ -365,7 +359,8 @@ class DataFileReader {
         const double xz = number(line, tokens[1], "xz");
         const double yz = number(line, tokens[2], "yz");
         if (xz != 0.0 || yz != 0.0) {
-          const std::string found = "xz = " + format_double(xz) + ", yz = " + format_double(yz);
+          const std::string found =
+              "xz = " + common::round_trip(xz) + ", yz = " + common::round_trip(yz);
           fail(line.number,
                "xz and yz tilts must be 0 (only the xy tilt is a Lees-Edwards offset), found " +
                    found);
@@ -513,18 +508,18 @@ class DataFileReader {
       }
     }
     const bool thin = zhi - zlo < kThinFactor * largest;
-    const std::string thickness = "zhi - zlo = " + format_double(zhi - zlo) +
-                                  (thin ? " < " : " >= ") + format_double(kThinFactor) +
-                                  " * largest diameter " + format_double(largest);
+    const std::string thickness = "zhi - zlo = " + common::round_trip(zhi - zlo) +
+                                  (thin ? " < " : " >= ") + common::round_trip(kThinFactor) +
+                                  " * largest diameter " + common::round_trip(largest);
     const std::string z_differ =
-        differing
-            ? "z differs between atoms (z = " + format_double(first->position[2]) + " at line " +
-                  std::to_string(first->line) + ", z = " + format_double(differing->position[2]) +
-                  " at line " + std::to_string(differing->line) + ")"
-            : "";
-    const std::string z_equal = atoms.empty()
-                                    ? "there are no atoms"
-                                    : "all atoms have z = " + format_double(first->position[2]);
+        differing ? "z differs between atoms (z = " + common::round_trip(first->position[2]) +
+                        " at line " + std::to_string(first->line) +
+                        ", z = " + common::round_trip(differing->position[2]) + " at line " +
+                        std::to_string(differing->line) + ")"
+                  : "";
+    const std::string z_equal =
+        atoms.empty() ? "there are no atoms"
+                      : "all atoms have z = " + common::round_trip(first->position[2]);
     const int line = requested ? atoms_line : 0;
     if (requested == 2) {
       if (differing) fail(differing->line, "dimension 2 was requested but " + z_differ);
@@ -631,7 +626,7 @@ void write_lammps_data(const Snapshot& snapshot, std::ostream& out, LammpsAtomSt
       const double d = snapshot.diameter[i];
       if (d != kSmallDiameter && d != kLargeDiameter) {
         throw std::invalid_argument("cannot write atom_style atomic: particle " +
-                                    std::to_string(i) + " has diameter " + format_double(d) +
+                                    std::to_string(i) + " has diameter " + common::round_trip(d) +
                                     ", but the type carries only 1 or 1.4; use atom_style sphere");
       }
     }
@@ -643,29 +638,30 @@ void write_lammps_data(const Snapshot& snapshot, std::ostream& out, LammpsAtomSt
 
   std::ostringstream text;
   text << kTitlePrefix << ", step = " << snapshot.step
-       << ", strain = " << format_double(snapshot.strain) << ", dimension = " << dim
+       << ", strain = " << common::round_trip(snapshot.strain) << ", dimension = " << dim
        << ", atom_style " << (atomic ? "atomic" : "sphere") << "\n\n";
   text << snapshot.size() << " atoms\n2 atom types\n\n";
-  text << "0 " << format_double(length_x) << " xlo xhi\n";
-  text << "0 " << format_double(length_y) << " ylo yhi\n";
+  text << "0 " << common::round_trip(length_x) << " xlo xhi\n";
+  text << "0 " << common::round_trip(length_y) << " ylo yhi\n";
   if (dim == 3) {
-    text << "0 " << format_double(snapshot.box_lengths[2]) << " zlo zhi\n";
+    text << "0 " << common::round_trip(snapshot.box_lengths[2]) << " zlo zhi\n";
   } else {
     text << "-0.5 0.5 zlo zhi\n";
   }
-  text << format_double(tilt_xy) << " 0 0 xy xz yz\n\n";
+  text << common::round_trip(tilt_xy) << " 0 0 xy xz yz\n\n";
   if (atomic) {
-    text << "Masses\n\n1 1\n2 " << format_double(dim == 2 ? kLargeMass2d : kLargeMass3d) << "\n\n";
+    text << "Masses\n\n1 1\n2 " << common::round_trip(dim == 2 ? kLargeMass2d : kLargeMass3d)
+         << "\n\n";
   }
   text << "Atoms # " << (atomic ? "atomic" : "sphere") << "\n\n";
   for (std::size_t i = 0; i < snapshot.size(); ++i) {
     const double d = snapshot.diameter[i];
     const int type = d < detail::kSpeciesDiameterThreshold ? 1 : 2;
     text << i + 1 << ' ' << type << ' ';
-    if (!atomic) text << format_double(d) << " 1 ";
+    if (!atomic) text << common::round_trip(d) << " 1 ";
     const double* r = &snapshot.position[i * dim];
-    text << format_double(r[0]) << ' ' << format_double(r[1]) << ' '
-         << (dim == 3 ? format_double(r[2]) : "0") << " 0 0 0\n";
+    text << common::round_trip(r[0]) << ' ' << common::round_trip(r[1]) << ' '
+         << (dim == 3 ? common::round_trip(r[2]) : "0") << " 0 0 0\n";
   }
   out << text.str();
 }

@@ -86,8 +86,6 @@ inline constexpr double kSpeciesDiameterThreshold = 1.2;
 std::optional<double> parse_double(std::string_view token);
 // The whole token as an integer, else nullopt.
 std::optional<long long> parse_integer(std::string_view token);
-// Shortest decimal form that reads back to exactly `value`.
-std::string format_double(double value);
 
 // `shift` wrapped into [-length_x/2, length_x/2).
 double wrap_offset(double shift, double length_x);

@@ -9,7 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "pipeline/json_writer.h"
+#include "common/format.h"
+#include "common/json_writer.h"
 #include "pipeline/synthetic_series.h"
 #include "sim/io/h5md_sink.h"
 #include "sim/io/run_file.h"
@@ -32,8 +33,8 @@ struct FixtureRun {
 
 inline sim::io::SceneSpec fixture_scene(const FixtureRun& run, std::int64_t n_states) {
   std::vector<std::string> overrides = {
-      "d_gamma=" + format_double(run.d_gamma),
-      "gamma_max=" + format_double(run.d_gamma * static_cast<double>(n_states - 1)),
+      "d_gamma=" + common::round_trip(run.d_gamma),
+      "gamma_max=" + common::round_trip(run.d_gamma * static_cast<double>(n_states - 1)),
       "output.flush_every=" + std::to_string(run.flush_every), "output.snapshot_first=false",
       "output.snapshot_last=false"};
   std::string record =
@@ -49,7 +50,7 @@ inline sim::io::SceneSpec fixture_scene(const FixtureRun& run, std::int64_t n_st
   overrides.insert(overrides.end(), run.extra_overrides.begin(), run.extra_overrides.end());
   const std::string toml = "dimension = " + std::to_string(run.dimension) +
                            "\nN = " + std::to_string(run.N) +
-                           "\np_tilde = " + format_double(run.p_tilde) + "\n";
+                           "\np_tilde = " + common::round_trip(run.p_tilde) + "\n";
   return sim::io::parse_scene(toml, overrides, "fixture");
 }
 

@@ -1,4 +1,4 @@
-// JsonWriter: a small streaming writer of JSON text, for provenance sidecars (tables.json).
+// JsonWriter: a small streaming writer of JSON text (tables.json, fit.json and other sidecars).
 //
 // Objects and arrays nest with begin_/end_ calls; keys are written with key(). Numbers use the
 // shortest text that reads back to the same double; NaN and infinities, which JSON lacks, are
@@ -12,10 +12,7 @@
 #include <string_view>
 #include <vector>
 
-namespace pipeline {
-
-// Shortest round-trip decimal text of x; "nan", "inf" and "-inf" for the non-finite values.
-std::string format_double(double x);
+namespace common {
 
 class JsonWriter {
  public:
@@ -53,4 +50,4 @@ class JsonWriter {
   bool after_key_ = false;
 };
 
-}  // namespace pipeline
+}  // namespace common

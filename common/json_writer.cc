@@ -1,19 +1,13 @@
-#include "pipeline/json_writer.h"
+#include "common/json_writer.h"
 
 #include <cassert>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 
-namespace pipeline {
+#include "common/format.h"
 
-std::string format_double(double x) {
-  if (std::isnan(x)) return "nan";
-  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
-  char buffer[32];
-  const auto result = std::to_chars(buffer, buffer + sizeof buffer, x);
-  return std::string(buffer, result.ptr);
-}
+namespace common {
 
 void JsonWriter::newline() {
   out_ += '\n';
@@ -118,7 +112,7 @@ JsonWriter& JsonWriter::value(std::string_view text) {
 JsonWriter& JsonWriter::value(double x) {
   before_value();
   if (std::isfinite(x)) {
-    out_ += format_double(x);
+    out_ += round_trip(x);
   } else {
     out_ += "null";
   }
@@ -155,4 +149,4 @@ JsonWriter& JsonWriter::raw(std::string_view json) {
   return *this;
 }
 
-}  // namespace pipeline
+}  // namespace common
