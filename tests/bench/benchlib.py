@@ -27,6 +27,20 @@ def exit_on_sigterm():
     signal.signal(signal.SIGTERM, handler)
 
 
+def run_main(name, main):
+    """The drivers' entry point: SIGTERM stops the driver like Ctrl-C (and its child with it);
+    a BenchError is a one-line error and exit 1, an interrupt exit 130."""
+    exit_on_sigterm()
+    try:
+        main()
+    except BenchError as e:
+        print(f"{name}: error: {e}", file=sys.stderr)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        print(f"{name}: interrupted", file=sys.stderr)
+        sys.exit(130)
+
+
 def log(msg):
     print(msg, file=sys.stderr, flush=True)
 

@@ -241,12 +241,4 @@ def main():
 
 
 if __name__ == "__main__":
-    bl.exit_on_sigterm()
-    try:
-        main()
-    except bl.BenchError as e:
-        print(f"cost_scaling: error: {e}", file=sys.stderr)
-        sys.exit(1)
-    except KeyboardInterrupt:
-        print("cost_scaling: interrupted", file=sys.stderr)
-        sys.exit(130)
+    bl.run_main("cost_scaling", main)

@@ -10,41 +10,19 @@
 # A few minutes on 2 cores. Details: docs/benchmarks.md.
 set -euo pipefail
 
-die() { echo "cost_scaling.sh: error: $*" >&2; exit 1; }
-
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+name=cost_scaling.sh
+# shellcheck source=bench_env.sh
+source "$here/bench_env.sh"
 repo="$(cd "$here/../.." && pwd)"
 build="${1:-/work/main/build}"
 [[ $# -gt 0 ]] && shift
 [[ "${1:-}" == "--" ]] && shift
 results="${RESULTS:-$repo/tests/bench/results/cost_scaling.md}"
-python=/usr/bin/python3   # Debian's, with python3-h5py and python3-numpy
 
-[[ -d "$build" ]] || die "build directory '$build' does not exist"
-[[ -x "$python" ]] || die "$python not found (apt-get install python3)"
-"$python" -c 'import h5py, numpy' 2>/dev/null ||
-  die "$python lacks h5py/numpy (apt-get install python3-h5py python3-numpy)"
+bench_check_python
 
-if [[ ! -x "$build/yieldscale" ]]; then
-  echo "cost_scaling.sh: building yieldscale in $build" >&2
-  cmake --build "$build" -j2 --target yieldscale >&2 || die "building yieldscale failed"
-fi
+bench_private_exe
 
-work="$(mktemp -d "${TMPDIR:-/tmp}/cost_scaling.XXXXXX")"
-trap 'rm -rf "$work"' EXIT
-
-# Run a private copy, so that a rebuild in the tree during the benchmark cannot touch it.
-for try in 1 2 3 4 5 6; do
-  cp "$build/yieldscale" "$work/yieldscale" && "$work/yieldscale" --help >/dev/null 2>&1 && break
-  [[ $try -eq 6 ]] && die "$build/yieldscale does not run"
-  sleep 20
-done
-
-mkdir -p "$(dirname "$results")"
-"$python" "$here/cost_scaling.py" --build "$build" --exe "$work/yieldscale" --work "$work" \
-  --out "$results" "$@" &
-child=$!
-# Stop the driver (which stops its own child) on Ctrl-C or kill, then clean up.
-trap 'kill -TERM "$child" 2>/dev/null; wait "$child" 2>/dev/null; exit 130' INT TERM
-wait "$child" || die "benchmark failed (see the message above)"
-echo "cost_scaling.sh: wrote $results" >&2
+bench_run_driver "$here/cost_scaling.py" --build "$build" --exe "$exe" --work "$work" \
+  --out "$results" "$@"

@@ -774,12 +774,4 @@ def main():
 
 
 if __name__ == "__main__":
-    bl.exit_on_sigterm()
-    try:
-        main()
-    except bl.BenchError as e:
-        print(f"lammps_compare: error: {e}", file=sys.stderr)
-        sys.exit(1)
-    except KeyboardInterrupt:
-        print("lammps_compare: interrupted", file=sys.stderr)
-        sys.exit(130)
+    bl.run_main("lammps_compare", main)
