@@ -58,11 +58,13 @@ RunTrace read_run_trace(const fs::path& run_file) {
 
 namespace {
 
-// Sum of a per-step series over steps 1..n-1, per unit of strain; NaN when not recorded.
-double per_strain(const std::vector<double>& v, double strain) {
-  if (v.size() < 2 || !(strain > 0.0)) return kNaN;
+// Sum of a per-step series over steps 1..n-1 (the first n states), per unit of strain; NaN when
+// not recorded.
+double per_strain(const std::vector<double>& v, std::size_t n, double strain) {
+  n = std::min(n, v.size());
+  if (n < 2 || !(strain > 0.0)) return kNaN;
   double sum = 0.0;
-  for (std::size_t i = 1; i < v.size(); ++i) sum += v[i];
+  for (std::size_t i = 1; i < n; ++i) sum += v[i];
   return sum / strain;
 }
 
@@ -102,18 +104,15 @@ RunComparison compare_runs(const RunTrace& ref, const RunTrace& var) {
   if (common.size() < 2) return c;
   c.strain = var.gamma[common.back().second];
 
-  // Cost over the strain both cover: the prefix of each run up to that strain.
-  auto prefix = [](const std::vector<double>& v, std::size_t n) {
-    return v.empty() ? v : std::vector<double>(v.begin(), v.begin() + std::min(n, v.size()));
-  };
+  // Cost over the strain both cover: the states of each run up to that strain.
   const std::size_t nv = common.back().second + 1;
   const std::size_t nr = common.back().first + 1;
-  c.cpu_per_strain = per_strain(prefix(var.cpu_seconds, nv), c.strain);
-  c.wall_per_strain = per_strain(prefix(var.wall_seconds, nv), c.strain);
-  c.evals_per_strain = per_strain(prefix(var.force_evaluations, nv), c.strain);
-  c.ref_cpu_per_strain = per_strain(prefix(ref.cpu_seconds, nr), c.strain);
-  c.ref_wall_per_strain = per_strain(prefix(ref.wall_seconds, nr), c.strain);
-  c.ref_evals_per_strain = per_strain(prefix(ref.force_evaluations, nr), c.strain);
+  c.cpu_per_strain = per_strain(var.cpu_seconds, nv, c.strain);
+  c.wall_per_strain = per_strain(var.wall_seconds, nv, c.strain);
+  c.evals_per_strain = per_strain(var.force_evaluations, nv, c.strain);
+  c.ref_cpu_per_strain = per_strain(ref.cpu_seconds, nr, c.strain);
+  c.ref_wall_per_strain = per_strain(ref.wall_seconds, nr, c.strain);
+  c.ref_evals_per_strain = per_strain(ref.force_evaluations, nr, c.strain);
 
   // Both runs on the common strains: what the coarser run can resolve.
   std::vector<double> g_c, mu_r, mu_v;
