@@ -24,25 +24,27 @@ constexpr double kLinearResidualFactor = 0.1;
 // Conjugate gradients on ws.hessian (H + lambda I at the current positions) dx = ws.rhs,
 // preconditioned with the factorisation in ws.solver (of an earlier, positive-definite H), from
 // dx = 0 until |r| <= tolerance. Returns the iterations (each one preconditioner solve and one
-// product with H), or 0 if it gave up: no convergence in max_iterations, or a direction of
-// non-positive curvature (H not positive definite, or round-off).
+// product with H); minus them if it met a direction of negative curvature (H is not positive
+// definite: an instability); 0 if it gave up otherwise (no convergence in max_iterations, zero
+// curvature or a non-positive preconditioned residual, which round-off can make).
 template <int D>
 int preconditioned_cg(NewtonWorkspace<D>& ws, double tolerance, int max_iterations) {
   const auto h = ws.hessian.lower().template selfadjointView<Eigen::Lower>();
   ws.step.setZero(ws.rhs.size());
   ws.residual = ws.rhs;
-  ws.preconditioned = ws.solver.solve(ws.residual);
+  ws.factor_solve.solve(ws.solver, ws.residual, ws.preconditioned);
   ws.direction = ws.preconditioned;
   double rz = ws.residual.dot(ws.preconditioned);
   for (int k = 1; k <= max_iterations; ++k) {
     ws.product.noalias() = h * ws.direction;
     const double curvature = ws.direction.dot(ws.product);
+    if (curvature < 0.0 && rz > 0.0) return -k;
     if (!(curvature > 0.0) || !(rz > 0.0)) return 0;
     const double a = rz / curvature;
     ws.step += a * ws.direction;
     ws.residual -= a * ws.product;
     if (ws.residual.norm() <= tolerance) return k;
-    ws.preconditioned = ws.solver.solve(ws.residual);
+    ws.factor_solve.solve(ws.solver, ws.residual, ws.preconditioned);
     const double rz_next = ws.residual.dot(ws.preconditioned);
     ws.direction = ws.preconditioned + (rz_next / rz) * ws.direction;
     rz = rz_next;
@@ -113,14 +115,21 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
       assemble();
       const double tolerance =
           std::max(params.pcg_tolerance * ws.rhs.norm(), kLinearResidualFactor * force_tol);
-      last_pcg_iterations = preconditioned_cg(ws, tolerance, params.max_pcg_iterations);
+      const int pcg = preconditioned_cg(ws, tolerance, params.max_pcg_iterations);
       ++ws.pcg_solves;
-      if (last_pcg_iterations > 0) {
-        ws.pcg_iterations += last_pcg_iterations;
+      last_pcg_iterations = pcg;
+      if (pcg > 0) {
+        ws.pcg_iterations += pcg;
         solved = true;
       } else {
-        ws.pcg_iterations += params.max_pcg_iterations;
+        ws.pcg_iterations += pcg < 0 ? -pcg : params.max_pcg_iterations;
         ++ws.pcg_failures;
+        if (pcg < 0 && damping == 0.0 && params.max_damped_steps == 0) {
+          // H is not positive definite here, and no shifted steps are allowed: a factorisation
+          // would only confirm it.
+          return stop(PhaseEnd::kFallback,
+                      "negative curvature at newton step " + std::to_string(phase.steps));
+        }
       }
     }
     if (!solved) {
@@ -152,9 +161,10 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
         refactor = true;
         continue;
       }
+      ws.factor_solve.prepare(ws.solver);
       ws.factored = true;
       fresh = true;
-      ws.step = ws.solver.solve(ws.rhs);
+      ws.factor_solve.solve(ws.solver, ws.rhs, ws.step);
     }
     double slope = 0.0;  // F . dx: the energy decrease the linear model predicts per unit step
     double step2 = 0.0;  // largest |dx_i|^2

@@ -15,20 +15,21 @@
 // gradients on the current H: between plastic events H changes little from step to step (and
 // from strain step to strain step), so PCG converges in a few iterations, each one triangular
 // solve and one product with H, where a new factorisation costs tens to hundreds of solves. H is
-// refactorised when PCG gives up (no convergence in max_pcg_iterations, or negative curvature),
-// after a step where it needed more than half of them, and after a failed line search or a
-// non-descent step with a kept factorisation. The first step with a new factorisation is the
-// plain Newton step.
+// refactorised when PCG gives up (no convergence in max_pcg_iterations), after a step where it
+// needed more than half of them, and after a failed line search or a non-descent step with a kept
+// factorisation. The first step with a new factorisation is the plain Newton step. Solves with
+// the factorisation go by supernodes (ChainedLdltSolve).
 //
 // Fallback to FIRE (fire_relax from the current state) when Newton does not apply:
 // - the largest force is at least newton_below (far from equilibrium: preparation from a random
 //   placement, or the start of a large step); FIRE runs until it is below, then Newton;
 // - H + lambda I is not positive definite (an unstable contact network: a plastic event, or a
 //   state far from a minimum) even with a Levenberg-Marquardt shift up to damping_max, or after
-//   max_damped_steps shifted steps; the factorisation fails, the step is not a descent direction,
-//   the line search fails, or max_stalls steps reduce the largest force by less than
-//   stall_ratio. FIRE then reduces the largest force by fallback_reduction and Newton resumes;
-//   after max_fallbacks such rounds FIRE relaxes to force_tol.
+//   max_damped_steps shifted steps (none by default), or PCG meets negative curvature; the
+//   factorisation fails, the step is not a descent direction, the line search fails, or
+//   max_stalls steps reduce the largest force by less than stall_ratio. FIRE then reduces the
+//   largest force by fallback_reduction and Newton resumes; after max_fallbacks such rounds FIRE
+//   relaxes to force_tol.
 //
 // Converged when the largest net force is below force_tol (absolute, K D_s). Every force and
 // energy evaluation is counted in system.force_evaluations; iterations are Newton steps plus
@@ -41,6 +42,7 @@
 
 #include "sim/dynamics/contact_hessian.h"
 #include "sim/dynamics/fire.h"
+#include "sim/dynamics/ldlt_solve.h"
 #include "sim/dynamics/relax_result.h"
 #include "sim/dynamics/system.h"
 
@@ -55,12 +57,16 @@ struct NewtonParams {
   double newton_below = std::numeric_limits<double>::infinity();  // absolute, K D_s
   // After a failed Newton phase FIRE reduces the largest force by fallback_reduction (not below
   // force_tol), and Newton resumes; after max_fallbacks such rounds FIRE relaxes to force_tol.
-  double fallback_reduction = 1e-2;
+  // 1e-4 rather than 1e-2: a Newton phase started in the middle of a plastic event meets the
+  // instability again and costs a factorisation to find out (measured, 2D N = 1024, p~ = 1e-3:
+  // 142 factorisations in 50 strain steps against 223).
+  double fallback_reduction = 1e-4;
   int max_fallbacks = 4;
   // With a factorisation of an earlier H (an earlier step, or an earlier strain step), the step
   // solves the current (H + lambda I) dx = F - <F> by conjugate gradients preconditioned with
   // it, to a residual below pcg_tolerance |F - <F>| (or 0.1 force_tol, whichever is larger), in
-  // at most max_pcg_iterations; otherwise (or on negative curvature) H is refactorised.
+  // at most max_pcg_iterations; otherwise H is refactorised (on negative curvature: see
+  // max_damped_steps).
   double pcg_tolerance = 1e-4;
   int max_pcg_iterations = 20;
   int max_backtracks = 12;  // halvings of the step in the line search
@@ -69,9 +75,13 @@ struct NewtonParams {
   // a plastic event), the shift is raised from damping_start (in K) by 10x until it is, up to
   // damping_max, and lowered 10x after each accepted step (to 0 below 1e-3 damping_start); at
   // most max_damped_steps such steps and refactorisations before FIRE takes over.
+  // NOTE: none by default. Each shifted step costs a factorisation, and FIRE crosses a plastic
+  // event for less: measured on 2D N = 1024, p~ = 0.05 (100 strain steps, 3 events), 30 shifted
+  // steps allowed took 74 factorisations and 0.38 s, none 11 and 0.26 s. With none, PCG's first
+  // direction of negative curvature hands over to FIRE without a factorisation.
   double damping_start = 1e-4;
   double damping_max = 1.0;
-  int max_damped_steps = 30;
+  int max_damped_steps = 0;
   double stall_ratio = 0.5;
   FireParams fire;
 };
@@ -84,8 +94,7 @@ struct NewtonParams {
 // pairs), so a run that resets where it writes a checkpoint resumes bit for bit.
 template <int D>
 struct NewtonWorkspace {
-  using Solver = Eigen::SimplicialLDLT<typename ContactHessian<D>::Matrix, Eigen::Lower,
-                                       Eigen::AMDOrdering<int>>;
+  using Solver = SparseLdlt;
 
   ContactHessian<D> hessian;
   Solver solver;
@@ -104,6 +113,7 @@ struct NewtonWorkspace {
   Eigen::VectorXd direction;
   Eigen::VectorXd preconditioned;
   Eigen::VectorXd product;
+  ChainedLdltSolve factor_solve;  // solves with the factorisation in solver
 
   // Forgets the factorisation and the analysis (the counters and allocations stay).
   void reset() {
