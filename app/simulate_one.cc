@@ -91,7 +91,16 @@ SimulateOutcome simulate_one(const sim::io::SceneSpec& spec, const fs::path& pat
                                              : (std::to_string(summary.unconverged_steps) +
                                                 ", first " + summary.first_failure)
                                                    .c_str());
-  line.finish(buf);
+  std::string text = buf;
+  if (spec.relax.method == sim::io::RelaxMethod::kNewton) {
+    // What Newton's linear algebra did: a run that keeps falling back to FIRE, or refactorises
+    // at most steps, is better off with FIRE.
+    text += "; newton: " + std::to_string(summary.newton_steps) + " steps, " +
+            std::to_string(summary.factorizations) + " factorisations, " +
+            std::to_string(summary.pcg_iterations) + " PCG iterations, " +
+            std::to_string(summary.fire_fallbacks) + " FIRE fallbacks";
+  }
+  line.finish(text);
   SimulateOutcome out;
   out.seconds = summary.wall_seconds;
   out.status = summary.interrupted            ? SimulateStatus::kInterrupted

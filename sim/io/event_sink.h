@@ -31,6 +31,12 @@ struct RunSummary {
   std::string first_failure;  // empty when every relaxation converged
   double wall_seconds = 0.0;
   long long force_evaluations = 0;
+  // relax.method = "newton" only: the shear's linear algebra in this process (a resumed run
+  // counts from its resume; preparation is not included).
+  long long newton_steps = 0;
+  long long factorizations = 0;
+  long long pcg_iterations = 0;
+  long long fire_fallbacks = 0;
 };
 
 class EventSink {

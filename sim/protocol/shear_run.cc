@@ -186,6 +186,14 @@ io::ResumeState resume_state(const Configuration<D>& c, std::int64_t step,
   return s;
 }
 
+template <int D>
+void count_newton(const NewtonWorkspace<D>& ws, io::RunSummary& summary) {
+  summary.newton_steps = ws.newton_steps;
+  summary.factorizations = ws.factorizations;
+  summary.pcg_iterations = ws.pcg_iterations;
+  summary.fire_fallbacks = ws.fallbacks;
+}
+
 }  // namespace
 
 template <int D>
@@ -350,6 +358,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
       summary.interrupted = true;
       summary.force_evaluations = sys.force_evaluations;
       summary.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();
+      count_newton(newton_workspace, summary);
       return summary;
     }
 
@@ -375,6 +384,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
   summary.steps_done = n_steps;
   summary.force_evaluations = sys.force_evaluations;
   summary.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();
+  count_newton(newton_workspace, summary);
   sink.on_finish(summary);
   return summary;
 }

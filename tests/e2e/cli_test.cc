@@ -274,4 +274,24 @@ TEST_F(Cli, SimulateFromAGivenConfiguration) {
   EXPECT_EQ(other.exit_code, 2) << "without --from it is another run";
 }
 
+TEST_F(Cli, NewtonReportsItsLinearAlgebra) {
+  const std::string s = scene(kSmallScene);
+  const Result newton = run("simulate --scene " + s + " --out " + (dir_ / "n").string() +
+                            " --set gamma_max=0.02 --set relax.method=newton");
+  ASSERT_EQ(newton.exit_code, 0) << newton.out;
+  const std::regex re(
+      "newton: ([0-9]+) steps, ([0-9]+) factorisations, ([0-9]+) PCG iterations, ([0-9]+) FIRE "
+      "fallbacks");
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(newton.out, m, re)) << newton.out;
+  // 20 strain steps: at least one Newton step each, and a first factorisation (nothing is kept
+  // from the preparation).
+  EXPECT_GE(std::stoll(m[1]), 20);
+  EXPECT_GE(std::stoll(m[2]), 1);
+  const Result fire =
+      run("simulate --scene " + s + " --out " + (dir_ / "f").string() + " --set gamma_max=0.02");
+  ASSERT_EQ(fire.exit_code, 0) << fire.out;
+  EXPECT_THAT(fire.out, ::testing::Not(HasSubstr("newton:")));
+}
+
 }  // namespace
