@@ -110,8 +110,9 @@ void BM_StrainStep(benchmark::State& state) {
   time_strain_steps(state, spec, ck, kSteps);
 }
 
-// One Newton step's linear algebra on a prepared packing: assembly of H, the symbolic analysis
-// (AMD ordering) and the numeric LDL^T factorisation (range(2): 0, 1, 2).
+// One Newton step's linear algebra on a prepared packing (range(2)): 0 assembly of H, 1 the
+// symbolic analysis (AMD ordering), 2 the numeric LDL^T factorisation, 3 one solve with the
+// factor by supernodes (ChainedLdltSolve, what PCG uses), 4 the same solve by Eigen's solve().
 template <int D>
 void BM_NewtonAlgebra(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
@@ -130,13 +131,22 @@ void BM_NewtonAlgebra(benchmark::State& state) {
   ws.hessian.assemble(system.config, system.list, 1.0, 1e-10, true);
   ws.solver.analyzePattern(ws.hessian.lower());
   ws.solver.factorize(ws.hessian.lower());
+  ws.factor_solve.prepare(ws.solver);
+  Eigen::VectorXd b = Eigen::VectorXd::Ones(D * n);
+  Eigen::VectorXd x;
   for (auto _ : state) {
     if (part == 0) {
       benchmark::DoNotOptimize(ws.hessian.assemble(system.config, system.list, 1.0, 1e-10, true));
     } else if (part == 1) {
       ws.solver.analyzePattern(ws.hessian.lower());
-    } else {
+    } else if (part == 2) {
       ws.solver.factorize(ws.hessian.lower());
+    } else if (part == 3) {
+      ws.factor_solve.solve(ws.solver, b, x);
+      benchmark::DoNotOptimize(x.data());
+    } else {
+      x = ws.solver.solve(b);
+      benchmark::DoNotOptimize(x.data());
     }
   }
   state.counters["dofs"] = static_cast<double>(D * n);
@@ -184,11 +194,11 @@ BENCHMARK(BM_Forces<3>)->Apply([](auto* b) { ForceArgs(b, 512); });
 BENCHMARK(BM_StrainStep<2>)->Apply([](auto* b) { StepArgs(b, 1024); }) -> Iterations(3);
 BENCHMARK(BM_StrainStep<3>)->Apply([](auto* b) { StepArgs(b, 512); }) -> Iterations(3);
 BENCHMARK(BM_NewtonAlgebra<2>)
-    ->ArgsProduct({{1024}, {0, 1}, {0, 1, 2}})
+    ->ArgsProduct({{1024}, {0, 1}, {0, 1, 2, 3, 4}})
     ->ArgNames({"N", "p_low", "part"})
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NewtonAlgebra<3>)
-    ->ArgsProduct({{512}, {0, 1}, {0, 1, 2}})
+    ->ArgsProduct({{512}, {0, 1}, {0, 1, 2, 3, 4}})
     ->ArgNames({"N", "p_low", "part"})
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_StrainStepMatched<2>)->Apply([](auto* b) { MatchedArgs(b, 1024); }) -> Iterations(3);
