@@ -52,13 +52,15 @@ if(CMAKE_BUILD_TYPE STREQUAL "Release")
   target_compile_options(ys_options INTERFACE -O3)
 endif()
 
-# Version and git revision are baked into one generated header.
-execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE YS_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT YS_GIT_REVISION)
-  set(YS_GIT_REVISION "unknown")
-endif()
-configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/yieldscale/version.h @ONLY)
+# Version and git revision are baked into one generated header, rewritten at every build (only
+# when its text changes): see cmake/git_revision.cmake.
+set(YS_VERSION_HEADER ${CMAKE_BINARY_DIR}/generated/yieldscale/version.h)
+set(YS_VERSION_COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR}
+    -DIN=${CMAKE_SOURCE_DIR}/cmake/version.h.in -DOUT=${YS_VERSION_HEADER}
+    -DPROJECT_VERSION=${PROJECT_VERSION} -P ${CMAKE_SOURCE_DIR}/cmake/git_revision.cmake)
+execute_process(COMMAND ${YS_VERSION_COMMAND})
+add_custom_target(ys_version ALL COMMAND ${YS_VERSION_COMMAND} BYPRODUCTS ${YS_VERSION_HEADER}
+                  COMMENT "Git revision for the version header")
 
 # One library per stage; sources are the .cc files of its folder tree.
 function(ys_library name dir)
@@ -66,6 +68,7 @@ function(ys_library name dir)
   add_library(${name} STATIC ${srcs})
   target_include_directories(${name} PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
   target_link_libraries(${name} PRIVATE ys_options)
+  add_dependencies(${name} ys_version)
 endfunction()
 
 ys_library(ys_common common)
@@ -102,6 +105,7 @@ target_link_libraries(ys_study PUBLIC ys_sim PRIVATE tomlplusplus::tomlplusplus)
 
 file(GLOB_RECURSE app_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/app/*.cc)
 add_executable(yieldscale ${app_srcs})
+add_dependencies(yieldscale ys_version)
 target_link_libraries(yieldscale PRIVATE ys_study ys_reports ys_sim Boost::program_options
                                          nlohmann_json::nlohmann_json ys_options)
 if(TARGET ys_pipeline)
