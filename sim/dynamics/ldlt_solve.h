@@ -6,9 +6,9 @@
 // them together, and their columns of L form a chain (a supernode): column j's pattern is column
 // j + 1 plus row j + 1. One pass over a chain's shared rows updates (forward solve) or reads
 // (backward) every entry once for all the chain's columns. Measured on Hessians of jammed
-// packings (2D N = 1024 and 3D N = 512, p~ = 0.05): 2.1x and 2.3x faster than column by column,
-// which is itself faster than Eigen's solve(); preconditioned conjugate gradients spend most of
-// their time here.
+// packings at p~ = 0.05 (sim_bench BM_NewtonAlgebra, parts 3 and 4): 2.1x faster than Eigen's
+// solve() for 2D N = 1024, 2.3x for 3D N = 512; preconditioned conjugate gradients spend most
+// of their time here.
 #pragma once
 
 #include <Eigen/SparseCholesky>

@@ -221,7 +221,8 @@ def measure_case(r, d, n, p, steps, repeats):  # noqa: C901
 
 
 MU_PAIRS = [("ys", "lmp_cg"), ("ys", "lmp_fire"), ("lmp_cg", "lmp_fire"), ("ys", "ys_nopred"),
-            ("ys", "ys_default"), ("ys", "ys_newton")]
+            ("ys", "ys_default"), ("ys", "ys_newton"), ("ys_newton", "lmp_cg"),
+            ("ys_newton", "lmp_fire")]
 
 
 def mu_checks(variants, pairs=MU_PAIRS):
@@ -330,6 +331,37 @@ def drop_text(m):
     return str(m["first_drop"])
 
 
+GOAL_RATIO = 10.0  # the issue's goal: yieldscale at least 10x faster per converged strain step
+
+
+def summary(results):
+    """Per case: both LAMMPS minimizers against yieldscale's faster method at the matched
+    tolerance, and whether the goal is met against the faster of the two LAMMPS minimizers."""
+    L = ["CPU ms per strain step at the matched tolerance (medians; the full table is below). "
+         "'fastest' is yieldscale's faster method of FIRE and Newton in this run; the ratios "
+         "are LAMMPS / that method, and the goal is "
+         f"{GOAL_RATIO:g}x against the faster LAMMPS minimizer.", "",
+         "| case | LAMMPS CG | LAMMPS FIRE | yieldscale FIRE | yieldscale Newton | fastest | "
+         "ratio to CG | ratio to FIRE | goal met |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    met = 0
+    for c in results:
+        v = c["variants"]
+        best_key = min(("ys", "ys_newton"), key=lambda k: v[k]["cpu_ms"])
+        best = v[best_key]["cpu_ms"]
+        to_cg, to_fire = v["lmp_cg"]["cpu_ms"] / best, v["lmp_fire"]["cpu_ms"] / best
+        ok = min(to_cg, to_fire) >= GOAL_RATIO
+        met += ok
+        L.append(f"| {case_name(c['d'], c['N'], c['p'])} | {bl.fmt(v['lmp_cg']['cpu_ms'])} | "
+                 f"{bl.fmt(v['lmp_fire']['cpu_ms'])} | {bl.fmt(v['ys']['cpu_ms'])} | "
+                 f"{bl.fmt(v['ys_newton']['cpu_ms'])} | "
+                 f"{'Newton' if best_key == 'ys_newton' else 'FIRE'} | {to_cg:.1f} | "
+                 f"{to_fire:.1f} | {'yes' if ok else 'no'} |")
+    L.append("")
+    L.append(f"Goal met in {met} of {len(results)} cases.")
+    return "\n".join(L)
+
+
 def write_report(path, results, micro, ys_kernel, meta):
     L = []
     w = L.append
@@ -346,7 +378,8 @@ def write_report(path, results, micro, ys_kernel, meta):
       f"programs for the same strain steps of {D_GAMMA:g} (column 'steps') at fixed pressure "
       "(rescale when |p/P - 1| > 0.5%). LAMMPS: `../shared/lammps/in.aqs2d` / `in.aqs3d` with "
       f"`-var from_data 1`, CG (quadratic line search) or FIRE (dt {FIRE_DT:g}). yieldscale: "
-      "`simulate --from`, FIRE. One process, one core each.")
+      "`simulate --from`, FIRE and Newton (`relax.method = \"newton\"`). One process, one core "
+      "each.")
     w("")
     w("Tolerances: LAMMPS stops at ||F||_2 < ftol (2-norm of the whole force vector, absolute); "
       "yieldscale at max_i |F_i| < force_tol p. As ||F||_2 <= sqrt(N) max_i |F_i|, "
@@ -364,6 +397,12 @@ def write_report(path, results, micro, ys_kernel, meta):
       "the strain steps, and in brackets with the 2 evaluations per `minimize` that it does not "
       "count (setup and final). ratio = LAMMPS / yieldscale FIRE (predictor, matched "
       "tolerance).")
+    w("")
+    w("## Summary")
+    w("")
+    w(summary(results))
+    w("")
+    w("## Every variant")
     w("")
     w("| case | steps | program | ftol / force_tol | force evals per step | CPU ms per step | "
       "wall ms per step | ns per particle per eval | CPU ratio | evals ratio |")
@@ -669,6 +708,31 @@ def explanation(results, micro, ys_kernel):
         "read configuration to P before the first step, and both 0-step baselines subtract "
         "it. (Their README measures box/relax under shear at ~13x the cost per step.)")
     L.append("")
+    newton_faster = [case_name(c["d"], c["N"], c["p"]) for c in results
+                     if c["variants"]["ys_newton"]["cpu_ms"] < c["variants"]["ys"]["cpu_ms"]]
+    newton_slower = [case_name(c["d"], c["N"], c["p"]) for c in results
+                     if c["variants"]["ys_newton"]["cpu_ms"] >= c["variants"]["ys"]["cpu_ms"]]
+    L.append(
+        "**Newton** (`relax.method = \"newton\"`): force evaluations per strain step, Newton "
+        "against LAMMPS FIRE, "
+        + "; ".join(f"{case_name(c['d'], c['N'], c['p'])} "
+                    f"{c['variants']['ys_newton']['evals']:.0f} vs "
+                    f"{c['variants']['lmp_fire']['evals']:.0f}" for c in results)
+        + ". Between plastic events the response is nearly linear, so one or two Newton steps "
+        "from the predictor converge (the counts include the FIRE iterations through events). "
+        f"Its cost is then the linear algebra (the LDL^T factorisation of the contact Hessian, "
+        f"kept across strain steps as the preconditioner of conjugate gradients, "
+        f"docs/physics.md), not the evaluations. It is the faster of yieldscale's two methods "
+        f"in {', '.join(newton_faster) or 'no case'}"
+        + (f", and the slower in {', '.join(newton_slower)}" if newton_slower else "") + ". "
+        "Where it falls short of the goal: at p~ = 1e-3 in 2D N = 1024 most strain steps cross "
+        "a plastic event (the first drop of mu comes within a few steps), where the Hessian is "
+        "not positive definite and Newton hands over to FIRE, whose iterations through the "
+        "events are most of the cost; in 3D the factor fills in (about 240k non-zeros for 1536 "
+        "unknowns, 10x the Hessian's: sim_bench BM_NewtonAlgebra), so one factorisation costs "
+        "as much as about 1500 force evaluations and each PCG iteration about 10, more than the "
+        "evaluations it saves, and FIRE is the faster method.")
+    L.append("")
     same_p, diff_p, ratios = [], [], []
     for c in results:
         for pair in ("ys:lmp_cg", "ys:lmp_fire"):
@@ -719,6 +783,9 @@ def main():
         for c in raw["cases"]:
             for v in c["variants"].values():
                 v["mu"], v["p"] = np.asarray(v["mu"]), np.asarray(v["p"])
+            # Pairs added to MU_PAIRS since the run are computed from its series.
+            missing = [pair for pair in MU_PAIRS if ":".join(pair) not in c["mu_checks"]]
+            c["mu_checks"].update(mu_checks(c["variants"], missing))
         micro = {int(k): v for k, v in raw["micro"].items()}
         write_report(args.out, raw["cases"], micro, raw["yieldscale_kernel"], raw["meta"])
         return
