@@ -4,7 +4,8 @@ Called by cost_scaling.sh; see docs/benchmarks.md.
 
 For every point, packings are prepared (not timed) with yieldscale's defaults, one per seed, and
 each is sheared --from its prepared state (step 0 of the preparation run) for STEPS strain steps
-of 1e-4 with the default relaxation (FIRE, force_tol 1e-6, pressure_tol 0.5%, predictor on).
+of 1e-4 with the default relaxation (FIRE, force_tol 1e-6, pressure_tol 0.5%, predictor on), or
+with --method newton (or damped_verlet) and the same tolerances.
 Time per step = (CPU time of the run - CPU time of a 0-step run from the same state) / STEPS,
 the median of REPEATS runs of each, summed over seeds. Small systems use more seeds
 (max(1, 2048 / N)), so that every point averages over about as many particles and the
@@ -30,7 +31,7 @@ def seeds_for(n):
     return max(1, 2048 // n)
 
 
-def measure_point(exe, work, n, p, steps, repeats):
+def measure_point(exe, work, n, p, steps, repeats, method="fire"):
     scene = os.path.join(work, "scene-d2.toml")
     bl.write_scene(scene, 2, n, p)
     res = {"N": n, "p": p, "seeds": seeds_for(n), "cpu": 0.0, "wall": 0.0, "iterations": [],
@@ -43,7 +44,8 @@ def measure_point(exe, work, n, p, steps, repeats):
         res["prep_cpu"] += prep_cpu
         prepared = bl.run_file_from_stdout(out)
         run_dir = os.path.join(work, "run")
-        sets = [f"p_tilde={p!r}", "output.snapshot_first=false", "output.snapshot_last=false"]
+        sets = [f"p_tilde={p!r}", "output.snapshot_first=false", "output.snapshot_last=false",
+                f"relax.method={method}"]
         cpu, wall, cpu0, wall0 = [], [], [], []
         series = None
         for _ in range(repeats):
@@ -80,10 +82,16 @@ def measure_point(exe, work, n, p, steps, repeats):
     return res
 
 
+METHOD_TEXT = {"fire": "FIRE", "newton": "Newton (relax.method = \"newton\")",
+               "damped_verlet": "damped Verlet"}
+
+
 def write_report(path, n_scan, p_scan, fits, meta, steps, repeats):
+    method = meta.get("method", "fire")
     L = []
     w = L.append
-    w("# Cost of a strain step against N and p~")
+    w("# Cost of a strain step against N and p~"
+      + ("" if method == "fire" else f": {METHOD_TEXT[method]}"))
     w("")
     w(f"Written by `tests/bench/cost_scaling.sh` on {meta['date']}; machine: {meta['machine']}; "
       f"load average {meta['load_start']} at the start, {meta['load_end']} at the end (the "
@@ -91,8 +99,10 @@ def write_report(path, n_scan, p_scan, fits, meta, steps, repeats):
     w("")
     w(f"2D bidisperse harmonic disks. Each point: packings prepared with the defaults (not "
       f"timed), one per seed (max(1, 2048/N) seeds), each sheared from its prepared state by "
-      f"`yieldscale simulate --from` for {steps} strain steps of 1e-4 with the default "
-      f"relaxation (FIRE, force_tol 1e-6 p, pressure within 0.5%, predictor on). "
+      f"`yieldscale simulate --from` for {steps} strain steps of 1e-4 with "
+      + ("the default relaxation (FIRE, " if method == "fire" else
+         f"{METHOD_TEXT[method]} and the default tolerances (")
+      + "force_tol 1e-6 p, pressure within 0.5%, predictor on). "
       f"**CPU ms per step** = sum over seeds of (median CPU time of {repeats} runs - median of "
       f"{repeats} 0-step runs from the same state) / (seeds x {steps}); wall ms per step the "
       f"same with wall time. Iterations and force evaluations per step: the `relax_iterations` "
@@ -145,10 +155,16 @@ def write_report(path, n_scan, p_scan, fits, meta, steps, repeats):
     w(f"Reading: cost per step = N x (force evaluations per step) x (CPU time per particle per "
       f"evaluation). The last factor ranges over {min(per):.1f}-{max(per):.1f} ns here; it "
       f"is highest at N = {n_max}{why}. " + (
-          f"The evaluations per step grow as N^{f['a_evals']:.2f}; FIRE's iteration count "
-          f"follows the slowest relaxation mode, and the lowest vibrational frequency of a "
-          f"2D box falls as 1/L ~ N^-1/2. "
+          (f"The evaluations per step grow as N^{f['a_evals']:.2f}; FIRE's iteration count "
+           f"follows the slowest relaxation mode, and the lowest vibrational frequency of a "
+           f"2D box falls as 1/L ~ N^-1/2. " if method == "fire" else
+           f"The evaluations per step grow as N^{f['a_evals']:.2f}: larger systems meet more "
+           f"instabilities per strain step (local rearrangements, most too small to make mu "
+           f"fall), which Newton hands to FIRE. ")
           if f["a_evals"] > 0.05 else "The evaluations per step barely change with N. ") +
+      ("For Newton the cost per evaluation includes the linear algebra (factorisations and "
+       "PCG iterations), and is lower where FIRE's evaluations through instabilities make up "
+       "more of the total. " if method == "newton" else "") +
       "The largest N have one packing each, so their points carry the most noise. " +
       ("Against p~ the evaluations per step grow as p~ falls: the softest modes of a jammed "
        "packing soften towards jamming, and the force tolerance (force_tol x p) tightens in "
@@ -171,6 +187,8 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--n-list", help="comma-separated N (testing)")
     ap.add_argument("--p-list", help="comma-separated p~ (testing)")
+    ap.add_argument("--method", choices=sorted(METHOD_TEXT), default="fire",
+                    help="relax.method of the sheared runs (default fire)")
     ap.add_argument("--render-json", metavar="FILE",
                     help="only rewrite the report from the raw numbers of an earlier --json")
     args = ap.parse_args()
@@ -195,10 +213,12 @@ def main():
     n_scan, p_scan = [], []
     for n in n_list:
         bl.log(f"N = {n}, p~ = {N_SCAN_P:g}, {seeds_for(n)} seeds")
-        n_scan.append(measure_point(exe, args.work, n, N_SCAN_P, args.steps, args.repeats))
+        n_scan.append(measure_point(exe, args.work, n, N_SCAN_P, args.steps, args.repeats,
+                                    args.method))
     for p in p_list:
         bl.log(f"N = {P_SCAN_N}, p~ = {p:g}, {seeds_for(P_SCAN_N)} seeds")
-        p_scan.append(measure_point(exe, args.work, P_SCAN_N, p, args.steps, args.repeats))
+        p_scan.append(measure_point(exe, args.work, P_SCAN_N, p, args.steps, args.repeats,
+                                    args.method))
     if len(n_scan) < 2 or len(p_scan) < 2:
         raise bl.BenchError("need at least two N and two p~ to fit exponents")
     fits = {}
@@ -229,7 +249,7 @@ def main():
     meta = {"date": time.strftime("%Y-%m-%d %H:%M %Z"), "machine": bl.machine_description(),
             "load_start": load_start, "load_end": bl.load_average(),
             "git": bl.git_revision(repo), "runtime": time.time() - t0,
-            "steps": args.steps, "repeats": args.repeats}
+            "steps": args.steps, "repeats": args.repeats, "method": args.method}
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     write_report(args.out, n_scan, p_scan, fits, meta, args.steps, args.repeats)
     if args.json:
