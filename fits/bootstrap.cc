@@ -251,6 +251,12 @@ void run_bootstrap(const ReplicateSource& source, std::vector<BootstrapTarget>& 
                    int resamples, const FitSettings& settings) {
   if (resamples <= 0 || source.method() == BootstrapMethod::kNone) return;
   std::vector<std::vector<std::array<double, kNumParameters>>> samples(targets.size());
+  // The same by replicate index, NaN where the replicate's fit did not converge.
+  std::array<double, kNumParameters> not_converged;
+  not_converged.fill(std::numeric_limits<double>::quiet_NaN());
+  std::vector<std::vector<std::array<double, kNumParameters>>> by_replicate(
+      targets.size(), std::vector<std::array<double, kNumParameters>>(
+                          static_cast<std::size_t>(resamples), not_converged));
   std::vector<std::vector<FitPoint>> central(targets.size());
   for (std::size_t t = 0; t < targets.size(); ++t) {
     if (targets[t].problem) central[t] = targets[t].problem->points();
@@ -285,6 +291,7 @@ void run_bootstrap(const ReplicateSource& source, std::vector<BootstrapTarget>& 
             target.problem->state().physical(p, target.problem->axes());
       }
       samples[t].push_back(values);
+      by_replicate[t][static_cast<std::size_t>(b)] = values;
     }
   }
   for (std::size_t t = 0; t < targets.size(); ++t) {
@@ -328,6 +335,10 @@ void run_bootstrap(const ReplicateSource& source, std::vector<BootstrapTarget>& 
           std::sqrt(squares / static_cast<double>(std::max<std::size_t>(v.size() - 1, 1)));
       e.error_bootstrap = 0.5 * (quantile(v, kUpperQuantile) - quantile(v, kLowerQuantile));
       if (!e.at_bound) e.error = e.error_bootstrap;
+      e.bootstrap_values.clear();
+      for (const auto& values : by_replicate[t]) {
+        e.bootstrap_values.push_back(values[static_cast<std::size_t>(index_of(p))]);
+      }
     }
   }
 }

@@ -92,6 +92,11 @@ struct ParameterEstimate {
   double error_bootstrap = std::numeric_limits<double>::quiet_NaN();  // 68% percentile half-width
   double bootstrap_mean = std::numeric_limits<double>::quiet_NaN();
   double bootstrap_std = std::numeric_limits<double>::quiet_NaN();
+  // Replicate b's estimate for b = 0 .. resamples - 1 (NaN where that replicate's fit did not
+  // converge), when the bootstrap errors were used. Two fits whose replicates drew the same runs
+  // (same seed, same ensembles and runs in the same order) can be differenced replicate by
+  // replicate: the error of a difference of correlated estimates.
+  std::vector<double> bootstrap_values;
 };
 
 struct FitResult {

@@ -123,6 +123,17 @@ void write_parameters(common::JsonWriter& json, const FitResult& fit) {
     number("error_covariance", e.error_covariance);
     number("bootstrap_mean", e.bootstrap_mean);
     number("bootstrap_std", e.bootstrap_std);
+    json.key("bootstrap_values").begin_array();
+    if (!failed) {
+      for (const double x : e.bootstrap_values) {
+        if (std::isfinite(x)) {
+          json.value(x);
+        } else {
+          json.null();
+        }
+      }
+    }
+    json.end_array();
     json.key("at_bound").value(e.at_bound);
     json.key("fixed").value(e.fixed);
     json.end_object();
@@ -368,6 +379,15 @@ std::string fit_json(const std::vector<GroupResult>& groups, const OutputContext
     } else {
       json.value(g.bootstrap_note);
     }
+    json.key("bootstrap_runs").begin_array();
+    for (const auto& e : g.bootstrap_runs) {
+      json.begin_object();
+      json.key("N").value(e.N);
+      json.key("seeds");
+      sizes_array(json, e.seeds);
+      json.end_object();
+    }
+    json.end_array();
     json.key("n_min_values");
     sizes_array(json, g.n_min_values);
     json.key("fits").begin_array();

@@ -6,14 +6,17 @@
 //   groups [{d, p_tilde, sizes, refused, refusal, rows {per observable: total, usable, floored,
 //            no_error, not_finite, out_of_range, censored}, start {method, notes, mu_c, nu,
 //            nu_ms, axes {mu_c0, mu_width, L_ref}, crossings [{N, mu_half, width}]},
-//            error_method, error_note, n_min_values,
+//            error_method, error_note, bootstrap_runs [{N, seeds}] (run bootstrap only: the
+//            ensembles in drawing order, their runs' seeds in layer order), n_min_values,
 //            fits [{id, observables, N_min, corrections, x_window, status, reason, notes, chi2,
 //                   dof, chi2_per_dof, n_points {F, gamma_slip, gamma_ms}, n_parameters, sizes,
 //                   L_min, starts {total, converged, agreed}, error_method,
 //                   bootstrap {requested, succeeded},
 //                   parameters {mu_c, nu, beta_over_nu, nu_ms, beta_ms_over_nu_ms, omega: each
 //                     null if not in the fit, else {value, error, error_bootstrap,
-//                     error_covariance, bootstrap_mean, bootstrap_std, at_bound, fixed}},
+//                     error_covariance, bootstrap_mean, bootstrap_std, bootstrap_values
+//                     [replicate b's estimate, null where it did not converge; empty without
+//                     bootstrap errors], at_bound, fixed}},
 //                   alternatives [{chi2, parameter: value}] (other minima of the multistart),
 //                   diagnostic_values (failed fits only),
 //                   scaling_functions {per observable: {form, x, L_ref, w, L_min, nu,

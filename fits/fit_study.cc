@@ -198,6 +198,9 @@ GroupResult fit_group(const Group& group, const RunLayer* layer, const StudyOpti
       break;
   }
   if (options.bootstrap <= 0) out.bootstrap_method = BootstrapMethod::kNone;
+  if (out.bootstrap_method == BootstrapMethod::kRuns) {
+    for (const EnsembleRuns* e : runs.ensembles) out.bootstrap_runs.push_back({e->N, e->seeds});
+  }
 
   // Observable sets.
   std::vector<std::array<bool, kNumObservables>> sets;

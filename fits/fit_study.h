@@ -81,6 +81,14 @@ struct GroupResult {
   GroupStart start;
   BootstrapMethod bootstrap_method = BootstrapMethod::kNone;
   std::string bootstrap_note;  // why the run bootstrap was not used, if it was not
+  // With the run bootstrap: the ensembles in the order replicates draw from them, each with the
+  // seeds of its runs in layer order (empty if the layer does not record them). Replicate b of
+  // two fits drew the same packings if these, the seed and the number of resamples agree.
+  struct BootstrapEnsemble {
+    std::int64_t N = 0;
+    std::vector<std::int64_t> seeds;
+  };
+  std::vector<BootstrapEnsemble> bootstrap_runs;
   std::vector<std::int64_t> n_min_values;
   std::vector<FitResult> fits;
   std::vector<Selection> selections;

@@ -189,6 +189,7 @@ void EnsembleRuns::validate() const {
   check(slip_count.size(), cells, "slip_count");
   check(slip_sum.size(), cells, "slip_sum");
   check(ms_value.size(), cells, "ms_value");
+  if (!seeds.empty()) check(seeds.size(), n_runs, "seeds");
   for (std::size_t j = 1; j < mu.size(); ++j) {
     if (!(mu[j] > mu[j - 1])) throw std::invalid_argument("mu grid is not increasing");
   }
@@ -405,6 +406,13 @@ RunLayer read_run_layer(const std::filesystem::path& path) {
   const auto slip_count = matrix_i("/gamma_slip/count");
   const auto slip_sum = matrix_d("/gamma_slip/sum");
   const auto ms_value = matrix_d("/gamma_ms/value");
+  std::vector<std::int64_t> seeds;
+  if (has_path(file.get(), "/runs/seed")) {
+    seeds = read_dataset<std::int64_t>(file.get(), name, "/runs/seed", nullptr);
+    if (seeds.size() != r_total) {
+      throw std::runtime_error(name + ": dataset /runs/seed is not [runs]");
+    }
+  }
   const std::size_t e_count = dimension.size();
   if (n_values.size() != e_count || p_tilde.size() != e_count || first_run.size() != e_count ||
       run_counts.size() != e_count) {
@@ -435,6 +443,10 @@ RunLayer read_run_layer(const std::filesystem::path& path) {
     runs.slip_count = slice(slip_count);
     runs.slip_sum = slice(slip_sum);
     runs.ms_value = slice(ms_value);
+    if (!seeds.empty()) {
+      runs.seeds.assign(seeds.begin() + static_cast<std::ptrdiff_t>(begin),
+                        seeds.begin() + static_cast<std::ptrdiff_t>(begin + runs.n_runs));
+    }
     runs.validate();
     layer.ensembles.push_back(std::move(runs));
   }

@@ -15,7 +15,8 @@
 //
 // File: per_run.h5 as written by `yieldscale analyze` (format "yieldscale per-run layer",
 // format_version 1); only /mu, /ensembles/{dimension,N,p_tilde,first_run,n_runs},
-// /F/{n_states,n_at_or_above}, /gamma_ms/value and /gamma_slip/{count,sum} are read.
+// /F/{n_states,n_at_or_above}, /gamma_ms/value and /gamma_slip/{count,sum} are read, and
+// /runs/seed where present (the runs' identities, which tell whether two layers' bootstraps pair).
 //
 // Not here: the random choice of runs (bootstrap.h), or anything about fitting.
 #pragma once
@@ -42,6 +43,7 @@ struct EnsembleRuns {
   std::vector<std::int64_t> slip_count;     // [R][G]
   std::vector<double> slip_sum;             // [R][G]
   std::vector<double> ms_value;             // [R][G], NaN where the run never reached mu
+  std::vector<std::int64_t> seeds;          // [R] from /runs/seed if the file has it, else empty
 
   std::size_t grid_size() const { return mu.size(); }
   // Checks the sizes of every array; throws std::invalid_argument naming the first wrong one.

@@ -259,11 +259,16 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
       result.warnings.push_back("no fit for variant " + v.name + " (" + fj.string() + ")");
     }
   }
-  auto mu_c_of = [&](const std::string& variant, const Group& g) {
+  auto group_fit = [&](const std::string& variant, const Group& g) -> const GroupFit* {
     for (const auto& gf : fits[variant]) {
-      if (gf.d == g.first && std::abs(gf.p_tilde - g.second) <= 1e-12 * g.second) {
-        if (const auto* h = gf.headline()) return h->parameter("mu_c");
-      }
+      if (gf.d == g.first && std::abs(gf.p_tilde - g.second) <= 1e-12 * g.second) return &gf;
+    }
+    return nullptr;
+  };
+  auto mu_c_of = [&](const std::string& variant, const Group& g) {
+    const GroupFit* gf = group_fit(variant, g);
+    if (gf != nullptr) {
+      if (const auto* h = gf->headline()) return h->parameter("mu_c");
     }
     return Estimate{};
   };
@@ -460,16 +465,30 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
     const Estimate ref_mu_c = mu_c_of(reference.name, g);
     if (std::isfinite(ref_mu_c.value)) {
       md << "Fitted mu_c of the reference: " << with_error(ref_mu_c)
-         << "; each variant's shift from it: ";
+         << "; each variant's shift from it, with the error of the shift from the paired run "
+            "bootstrap (both fits rest on the same packings, so the shift's error is not the "
+            "two errors combined; docs/accuracy.md): ";
       bool first = true;
+      std::vector<std::string> unpaired;
       for (const auto& s : summaries) {
         if (s.d != g.first || s.p != g.second || s.variant == reference.name) continue;
-        md << (first ? "" : ", ") << s.variant << " "
-           << (std::isfinite(s.mu_c.value) ? fmt(s.mu_c.value - ref_mu_c.value, 2) : "no fit");
+        md << (first ? "" : ", ") << s.variant << " ";
         first = false;
+        const GroupFit* ref_group = group_fit(reference.name, g);
+        const GroupFit* var_group = group_fit(s.variant, g);
+        if (!std::isfinite(s.mu_c.value) || ref_group == nullptr || var_group == nullptr) {
+          md << "no fit";
+          continue;
+        }
+        const PairedShift shift = paired_shift(*ref_group, *var_group, "mu_c");
+        if (std::isfinite(shift.error)) {
+          md << with_error(Estimate{shift.shift, shift.error, kNaN, {}}) << " (" << shift.pairs
+             << " pairs)";
+        } else {
+          md << fmt(shift.shift, 2) << " (no error: " << shift.why_not << ")";
+        }
       }
-      md << ". Both fits rest on the same packings, so their errors are correlated and the "
-            "shift's own error is not the two combined (it is not computed here).\n\n";
+      md << ".\n\n";
     } else {
       md << "No fitted mu_c for the reference at this (d, p~): the ensembles are too small or "
             "the fit did not converge (fit/" +

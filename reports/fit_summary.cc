@@ -1,5 +1,7 @@
 #include "reports/fit_summary.h"
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -42,9 +44,24 @@ std::map<std::string, Estimate> parameters(const Json& j) {
   if (!j.contains("parameters") || !j["parameters"].is_object()) return out;
   for (const auto& [name, v] : j["parameters"].items()) {
     if (!v.is_object()) continue;
-    out[name] = Estimate{number(v, "value"), number(v, "error"), number(v, "systematic")};
+    Estimate e{number(v, "value"), number(v, "error"), number(v, "systematic"), {}};
+    if (v.contains("bootstrap_values") && v["bootstrap_values"].is_array()) {
+      for (const auto& x : v["bootstrap_values"]) {
+        e.replicates.push_back(x.is_number() ? x.get<double>()
+                                             : std::numeric_limits<double>::quiet_NaN());
+      }
+    }
+    out[name] = std::move(e);
   }
   return out;
+}
+
+double interpolated_quantile(const std::vector<double>& sorted, double q) {
+  const double position = q * static_cast<double>(sorted.size() - 1);
+  const std::size_t i = static_cast<std::size_t>(std::floor(position));
+  const std::size_t j = std::min(i + 1, sorted.size() - 1);
+  const double t = position - static_cast<double>(i);
+  return sorted[i] + t * (sorted[j] - sorted[i]);
 }
 
 }  // namespace
@@ -61,11 +78,28 @@ std::vector<GroupFit> read_fit_summary(const std::filesystem::path& path) {
   if (!doc.contains("groups") || !doc["groups"].is_array()) {
     throw std::runtime_error(path.string() + ": no 'groups' array (not a yieldscale fit.json)");
   }
+  const Json settings = doc.contains("settings") ? doc["settings"] : Json::object();
   std::vector<GroupFit> groups;
   for (const auto& g : doc["groups"]) {
     GroupFit out;
     out.d = g.value("d", 0);
     out.p_tilde = number(g, "p_tilde");
+    out.error_method = text(g, "error_method");
+    if (settings.is_object() && settings.contains("seed") && settings["seed"].is_number()) {
+      out.bootstrap_seed = settings["seed"].get<long long>();
+    }
+    if (settings.is_object() && settings.contains("bootstrap") &&
+        settings["bootstrap"].is_number()) {
+      out.bootstrap_resamples = settings["bootstrap"].get<long long>();
+    }
+    for (const auto& e : g.value("bootstrap_runs", Json::array())) {
+      if (!e.is_object()) continue;
+      std::vector<long long> seeds;
+      for (const auto& x : e.value("seeds", Json::array())) {
+        if (x.is_number()) seeds.push_back(x.get<long long>());
+      }
+      out.bootstrap_runs.emplace_back(e.value("N", 0LL), std::move(seeds));
+    }
     out.refused = g.value("refused", false);
     out.refusal = text(g, "refusal");
     for (const auto& f : g.value("fits", Json::array())) {
@@ -90,12 +124,63 @@ std::vector<GroupFit> read_fit_summary(const std::filesystem::path& path) {
       if (out.chosen >= 0) {
         out.chosen_result = out.fits[static_cast<std::size_t>(out.chosen)];
         out.chosen_result.parameters = parameters(c);
+        // The selection carries values and errors; the replicates are its fit's.
+        for (auto& [name, e] : out.chosen_result.parameters) {
+          const Estimate of_fit = out.fits[static_cast<std::size_t>(out.chosen)].parameter(name);
+          if (e.replicates.empty() && of_fit.value == e.value) e.replicates = of_fit.replicates;
+        }
         out.choice = text(c, "why");
       }
     }
     groups.push_back(std::move(out));
   }
   return groups;
+}
+
+PairedShift paired_shift(const GroupFit& reference, const GroupFit& variant,
+                         const std::string& parameter) {
+  PairedShift out;
+  const auto* ref_fit = reference.headline();
+  const auto* var_fit = variant.headline();
+  if (ref_fit == nullptr || var_fit == nullptr) return out;
+  const Estimate a = ref_fit->parameter(parameter);
+  const Estimate b = var_fit->parameter(parameter);
+  out.shift = b.value - a.value;
+  if (reference.error_method != "run_bootstrap" || variant.error_method != "run_bootstrap") {
+    out.why_not = "not both run-bootstrapped";
+    return out;
+  }
+  if (reference.bootstrap_seed != variant.bootstrap_seed ||
+      reference.bootstrap_resamples != variant.bootstrap_resamples) {
+    out.why_not = "the fits' bootstrap seeds or resamples differ";
+    return out;
+  }
+  bool seeds_known = !reference.bootstrap_runs.empty();
+  for (const auto& e : reference.bootstrap_runs) seeds_known = seeds_known && !e.second.empty();
+  if (!seeds_known || reference.bootstrap_runs != variant.bootstrap_runs) {
+    out.why_not = "the replicates did not draw the same packings";
+    return out;
+  }
+  if (a.replicates.empty() || a.replicates.size() != b.replicates.size()) {
+    out.why_not = "no replicates recorded";
+    return out;
+  }
+  std::vector<double> differences;
+  for (std::size_t k = 0; k < a.replicates.size(); ++k) {
+    if (std::isfinite(a.replicates[k]) && std::isfinite(b.replicates[k])) {
+      differences.push_back(b.replicates[k] - a.replicates[k]);
+    }
+  }
+  out.pairs = static_cast<int>(differences.size());
+  constexpr std::size_t kMinPairs = 10;
+  if (differences.size() < std::max(kMinPairs, a.replicates.size() / 2)) {
+    out.why_not = "too few replicates converged in both fits";
+    return out;
+  }
+  std::sort(differences.begin(), differences.end());
+  out.error = 0.5 * (interpolated_quantile(differences, 0.841344746068543) -
+                     interpolated_quantile(differences, 0.158655253931457));
+  return out;
 }
 
 }  // namespace reports

@@ -7,6 +7,7 @@
 #include <limits>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace reports {
@@ -15,6 +16,8 @@ struct Estimate {
   double value = std::numeric_limits<double>::quiet_NaN();
   double error = std::numeric_limits<double>::quiet_NaN();
   double systematic = std::numeric_limits<double>::quiet_NaN();
+  // The bootstrap replicates' estimates in replicate order (NaN: not converged); empty without.
+  std::vector<double> replicates;
 };
 
 struct GroupFit {
@@ -34,6 +37,11 @@ struct GroupFit {
   };
   int d = 0;
   double p_tilde = 0.0;
+  std::string error_method;           // "run_bootstrap", "parametric_bootstrap", "covariance", ...
+  long long bootstrap_seed = -1;      // the fit's settings.seed
+  long long bootstrap_resamples = 0;  // settings.bootstrap
+  // Run bootstrap: per ensemble in drawing order, N and the runs' seeds (fits/fit_output.h).
+  std::vector<std::pair<long long, std::vector<long long>>> bootstrap_runs;
   bool refused = false;
   std::string refusal;
   std::vector<Fit> fits;
@@ -45,5 +53,22 @@ struct GroupFit {
 
 // Throws std::runtime_error naming the file on unreadable or malformed JSON.
 std::vector<GroupFit> read_fit_summary(const std::filesystem::path& fit_json);
+
+// The shift of a headline parameter between two fits of the same packings (variant minus
+// reference) and the error of that shift. Their errors are correlated, so the shift's error is
+// not the two combined. With the run bootstrap, replicate b of both fits drew the same packings
+// when the seed, the number of resamples and the runs of every ensemble (seeds, in drawing order)
+// agree; the differences of the replicates' estimates are then the shift's bootstrap
+// distribution, and its error is half their 15.87-84.13 percentile range (as
+// fits/bootstrap.cc), from at least max(10, half the replicates) pairs where both converged.
+// Otherwise error is NaN and why_not says why; shift is NaN without two headlines.
+struct PairedShift {
+  double shift = std::numeric_limits<double>::quiet_NaN();
+  double error = std::numeric_limits<double>::quiet_NaN();
+  int pairs = 0;
+  std::string why_not;
+};
+PairedShift paired_shift(const GroupFit& reference, const GroupFit& variant,
+                         const std::string& parameter);
 
 }  // namespace reports

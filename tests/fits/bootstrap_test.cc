@@ -2,8 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <vector>
 
 #include "tests/fits/fit_test_support.h"
 
@@ -195,6 +197,73 @@ TEST(BootstrapTest, ReplicateRowsFollowTheUsabilityRules) {
       }
     }
   }
+}
+
+// Every replicate's estimate is kept in replicate order, NaN where its fit did not converge, and
+// the reported bootstrap numbers are theirs.
+TEST(BootstrapTest, ReplicateEstimatesAreKeptInOrder) {
+  const testing::SyntheticGroup g = make_group(coverage_spec(), 4242);
+  const FitResult r = fit_with_bootstrap(g, spec_of(true, false, false), kResamples);
+  ASSERT_EQ(r.status, FitStatus::kConverged) << r.reason;
+  for (const Parameter p : kAllParameters) {
+    const ParameterEstimate& e = r[p];
+    if (!e.fitted) continue;
+    ASSERT_EQ(e.bootstrap_values.size(), static_cast<std::size_t>(kResamples));
+    std::vector<double> finite;
+    for (const double x : e.bootstrap_values) {
+      if (std::isfinite(x)) finite.push_back(x);
+    }
+    EXPECT_EQ(static_cast<int>(finite.size()), r.bootstrap_succeeded);
+    double mean = 0.0;
+    for (const double x : finite) mean += x;
+    mean /= static_cast<double>(finite.size());
+    // The same sums in the same order as the bootstrap's: equal but for the last bits.
+    EXPECT_NEAR(mean, e.bootstrap_mean, 1e-12 * std::fabs(mean)) << parameter_name(p);
+  }
+}
+
+// Two studies of the same packings give correlated estimates: differencing the replicates of
+// two fits whose replicates drew the same runs measures the shift between them better than the
+// two errors combined, which would treat them as independent. Here the second study is the first
+// with mu_c moved by kShift, from the same random numbers (same generator seed), and both
+// bootstraps use one seed. The control pairs each replicate of one fit with the next replicate of
+// the other (independent draws): that spread is the errors combined.
+TEST(BootstrapTest, PairedReplicatesMeasureAShiftBetweenFitsOfTheSamePackings) {
+  constexpr double kShift = 2e-3;
+  SyntheticSpec moved = coverage_spec();
+  moved.truth.mu_c += kShift;
+  const testing::SyntheticGroup a = make_group(coverage_spec(), 4343);
+  const testing::SyntheticGroup b = make_group(moved, 4343);
+  const FitResult ra = fit_with_bootstrap(a, spec_of(true, false, false), kResamples);
+  const FitResult rb = fit_with_bootstrap(b, spec_of(true, false, false), kResamples);
+  ASSERT_EQ(ra.status, FitStatus::kConverged) << ra.reason;
+  ASSERT_EQ(rb.status, FitStatus::kConverged) << rb.reason;
+  const auto& va = ra[Parameter::kMuC].bootstrap_values;
+  const auto& vb = rb[Parameter::kMuC].bootstrap_values;
+  ASSERT_EQ(va.size(), vb.size());
+  const auto spread = [&](std::size_t offset) {
+    std::vector<double> d;
+    for (std::size_t k = 0; k < va.size(); ++k) {
+      const std::size_t kb = (k + offset) % vb.size();
+      if (std::isfinite(va[k]) && std::isfinite(vb[kb])) d.push_back(vb[kb] - va[k]);
+    }
+    EXPECT_GE(d.size(), va.size() / 2);
+    std::sort(d.begin(), d.end());
+    return d.empty() ? 0.0 : 0.5 * (d[d.size() * 84 / 100] - d[d.size() * 16 / 100]);
+  };
+  const double paired = spread(0);
+  const double unpaired = spread(1);
+  const double combined = std::hypot(ra[Parameter::kMuC].error, rb[Parameter::kMuC].error);
+  const double shift = rb[Parameter::kMuC].value - ra[Parameter::kMuC].value;
+  std::printf("mu_c shift %.3g, paired error %.2g, unpaired %.2g, errors combined %.2g\n", shift,
+              paired, unpaired, combined);
+  // Measured: paired 0.55 of the combined errors, unpaired close to them. The 40 replicates
+  // estimate each spread to ~15%, so 0.8 and the band [0.7, 1.4] are 2-3 sigma from the
+  // measured values, and equal spreads (pairing lost) fail the first.
+  EXPECT_LT(paired, 0.8 * combined);
+  EXPECT_GT(unpaired, 0.7 * combined);
+  EXPECT_LT(unpaired, 1.4 * combined);
+  EXPECT_NEAR(shift, kShift, 3.0 * paired);
 }
 
 }  // namespace
