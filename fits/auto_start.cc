@@ -5,13 +5,14 @@
 #include <limits>
 #include <sstream>
 
+#include "common/percentile.h"
 #include "fits/fit_points.h"
 
 namespace fits {
 namespace {
 
-constexpr double kUpper = 0.841344746068543;  // Phi(1)
-constexpr double kLower = 0.158655253931457;  // Phi(-1)
+constexpr double kUpper = common::kOneSigmaUpper;
+constexpr double kLower = common::kOneSigmaLower;
 constexpr int kScanMuPoints = 41;
 constexpr int kScanNuPoints = 17;
 constexpr int kScanNuMsPoints = 25;

@@ -6,6 +6,7 @@
 #include <map>
 #include <sstream>
 
+#include "common/percentile.h"
 #include "fits/random.h"
 
 namespace fits {
@@ -13,8 +14,6 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kLinkTolerance = 1e-9;  // relative, table vs re-aggregated layer
-constexpr double kLowerQuantile = 0.158655253931457;
-constexpr double kUpperQuantile = 0.841344746068543;
 constexpr int kMinReplicates = 10;
 // Replicates start at the central solution and converge in a few iterations; one that needs
 // more has wandered off and is counted as not converged.
@@ -38,15 +37,6 @@ std::string format(double x) {
   s.precision(12);
   s << x;
   return s.str();
-}
-
-double quantile(const std::vector<double>& sorted, double q) {
-  if (sorted.empty()) return kNaN;
-  const double position = q * static_cast<double>(sorted.size() - 1);
-  const std::size_t i = static_cast<std::size_t>(std::floor(position));
-  const std::size_t j = std::min(i + 1, sorted.size() - 1);
-  const double t = position - static_cast<double>(i);
-  return sorted[i] + t * (sorted[j] - sorted[i]);
 }
 
 // Usability of a replicate row (fit_data.h rules).
@@ -333,7 +323,7 @@ void run_bootstrap(const ReplicateSource& source, std::vector<BootstrapTarget>& 
       e.bootstrap_mean = mean;
       e.bootstrap_std =
           std::sqrt(squares / static_cast<double>(std::max<std::size_t>(v.size() - 1, 1)));
-      e.error_bootstrap = 0.5 * (quantile(v, kUpperQuantile) - quantile(v, kLowerQuantile));
+      e.error_bootstrap = common::one_sigma_half_range(v);
       if (!e.at_bound) e.error = e.error_bootstrap;
       e.bootstrap_values.clear();
       for (const auto& values : by_replicate[t]) {

@@ -469,12 +469,11 @@ ReportResult build_accuracy_report(const fs::path& workspace, const fs::path& ou
             "bootstrap (both fits rest on the same packings, so the shift's error is not the "
             "two errors combined; docs/accuracy.md): ";
       bool first = true;
-      std::vector<std::string> unpaired;
+      const GroupFit* ref_group = group_fit(reference.name, g);
       for (const auto& s : summaries) {
         if (s.d != g.first || s.p != g.second || s.variant == reference.name) continue;
         md << (first ? "" : ", ") << s.variant << " ";
         first = false;
-        const GroupFit* ref_group = group_fit(reference.name, g);
         const GroupFit* var_group = group_fit(s.variant, g);
         if (!std::isfinite(s.mu_c.value) || ref_group == nullptr || var_group == nullptr) {
           md << "no fit";

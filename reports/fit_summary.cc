@@ -7,6 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "common/percentile.h"
+
 namespace reports {
 
 using Json = nlohmann::json;
@@ -54,14 +56,6 @@ std::map<std::string, Estimate> parameters(const Json& j) {
     out[name] = std::move(e);
   }
   return out;
-}
-
-double interpolated_quantile(const std::vector<double>& sorted, double q) {
-  const double position = q * static_cast<double>(sorted.size() - 1);
-  const std::size_t i = static_cast<std::size_t>(std::floor(position));
-  const std::size_t j = std::min(i + 1, sorted.size() - 1);
-  const double t = position - static_cast<double>(i);
-  return sorted[i] + t * (sorted[j] - sorted[i]);
 }
 
 }  // namespace
@@ -178,8 +172,7 @@ PairedShift paired_shift(const GroupFit& reference, const GroupFit& variant,
     return out;
   }
   std::sort(differences.begin(), differences.end());
-  out.error = 0.5 * (interpolated_quantile(differences, 0.841344746068543) -
-                     interpolated_quantile(differences, 0.158655253931457));
+  out.error = common::one_sigma_half_range(differences);
   return out;
 }
 

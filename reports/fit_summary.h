@@ -60,7 +60,8 @@ std::vector<GroupFit> read_fit_summary(const std::filesystem::path& fit_json);
 // when the seed, the number of resamples and the runs of every ensemble (seeds, in drawing order)
 // agree; the differences of the replicates' estimates are then the shift's bootstrap
 // distribution, and its error is half their 15.87-84.13 percentile range (as
-// fits/bootstrap.cc), from at least max(10, half the replicates) pairs where both converged.
+// fits/bootstrap.cc, common/percentile.h), from at least max(10, half the replicates) pairs where
+// both converged.
 // Otherwise error is NaN and why_not says why; shift is NaN without two headlines.
 struct PairedShift {
   double shift = std::numeric_limits<double>::quiet_NaN();

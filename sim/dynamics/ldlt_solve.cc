@@ -38,24 +38,33 @@ void ChainedLdltSolve::solve(const SparseLdlt& factor, const Eigen::VectorXd& b,
   const int* perm = factor.permutationP().indices().data();
   const int* chain = chain_start_.data();
   const std::size_t chains = chain_start_.size() - 1;
+  // Chain c: its first column j, its width, and the m rows r[0..m) below it that all its columns
+  // share (the first entries of a chain's columns are the chain's own rows).
+  struct ChainRows {
+    int j;
+    int width;
+    const int* r;
+    int m;
+  };
+  const auto chain_rows = [&](std::size_t c) {
+    const int j = chain[c];
+    const int last = chain[c + 1] - 1;
+    return ChainRows{j, last - j + 1, inner + outer[last], outer[last + 1] - outer[last]};
+  };
   scratch_.resize(n);
   double* z = scratch_.data();
   for (int i = 0; i < n; ++i) z[perm[i]] = b[i];
-  // L z = P b. The first entries of a chain's columns are the chain's own rows; the rest, m rows
-  // from r, are shared.
+  // L z = P b.
   for (std::size_t c = 0; c < chains; ++c) {
-    const int j = chain[c];
-    const int last = chain[c + 1] - 1;
-    const int* r = inner + outer[last];
-    const int m = outer[last + 1] - outer[last];
-    switch (last - j) {
-      case 0: {
+    const auto [j, width, r, m] = chain_rows(c);
+    switch (width) {
+      case 1: {
         const double z0 = z[j];
         const double* v0 = v + outer[j];
         for (int q = 0; q < m; ++q) z[r[q]] -= v0[q] * z0;
         break;
       }
-      case 1: {
+      case 2: {
         const double z0 = z[j];
         const double z1 = (z[j + 1] -= v[outer[j]] * z0);
         const double* v0 = v + outer[j] + 1;
@@ -78,19 +87,16 @@ void ChainedLdltSolve::solve(const SparseLdlt& factor, const Eigen::VectorXd& b,
   for (int j = 0; j < n; ++j) z[j] *= inverse_pivots_[j];
   // L^T z = D^-1 L^-1 P b, chains in reverse.
   for (std::size_t c = chains; c-- > 0;) {
-    const int j = chain[c];
-    const int last = chain[c + 1] - 1;
-    const int* r = inner + outer[last];
-    const int m = outer[last + 1] - outer[last];
-    switch (last - j) {
-      case 0: {
+    const auto [j, width, r, m] = chain_rows(c);
+    switch (width) {
+      case 1: {
         const double* v0 = v + outer[j];
         double s0 = 0.0;
         for (int q = 0; q < m; ++q) s0 += v0[q] * z[r[q]];
         z[j] -= s0;
         break;
       }
-      case 1: {
+      case 2: {
         const double* v0 = v + outer[j] + 1;
         const double* v1 = v + outer[j + 1];
         double s0 = 0.0, s1 = 0.0;

@@ -186,14 +186,6 @@ io::ResumeState resume_state(const Configuration<D>& c, std::int64_t step,
   return s;
 }
 
-template <int D>
-void count_newton(const NewtonWorkspace<D>& ws, io::RunSummary& summary) {
-  summary.newton_steps = ws.newton_steps;
-  summary.factorizations = ws.factorizations;
-  summary.pcg_iterations = ws.pcg_iterations;
-  summary.fire_fallbacks = ws.fallbacks;
-}
-
 }  // namespace
 
 template <int D>
@@ -291,6 +283,15 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
   // next steps) and forgotten after every checkpoint, so that a run resumed from a checkpoint
   // takes the same path as the uninterrupted run.
   NewtonWorkspace<D> newton_workspace;
+  // What the summary totals, at the end or at a stop.
+  const auto add_totals = [&]() {
+    summary.force_evaluations = sys.force_evaluations;
+    summary.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();
+    summary.newton_steps = newton_workspace.newton_steps;
+    summary.factorizations = newton_workspace.factorizations;
+    summary.pcg_iterations = newton_workspace.pcg_iterations;
+    summary.fire_fallbacks = newton_workspace.fallbacks;
+  };
   std::int64_t last_checkpoint = start_step;
   long long iterations_since_report = 0;
   std::int64_t steps_since_report = 0;
@@ -356,9 +357,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     if (stopping && step < n_steps) {
       summary.steps_done = last_checkpoint;  // what a resume continues from
       summary.interrupted = true;
-      summary.force_evaluations = sys.force_evaluations;
-      summary.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();
-      count_newton(newton_workspace, summary);
+      add_totals();
       return summary;
     }
 
@@ -382,9 +381,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     }
   }
   summary.steps_done = n_steps;
-  summary.force_evaluations = sys.force_evaluations;
-  summary.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();
-  count_newton(newton_workspace, summary);
+  add_totals();
   sink.on_finish(summary);
   return summary;
 }

@@ -257,7 +257,7 @@ TEST(BootstrapTest, PairedReplicatesMeasureAShiftBetweenFitsOfTheSamePackings) {
   const double shift = rb[Parameter::kMuC].value - ra[Parameter::kMuC].value;
   std::printf("mu_c shift %.3g, paired error %.2g, unpaired %.2g, errors combined %.2g\n", shift,
               paired, unpaired, combined);
-  // Measured: paired 0.55 of the combined errors, unpaired close to them. The 40 replicates
+  // Measured: paired 0.57 of the combined errors, unpaired 0.90. The 40 replicates
   // estimate each spread to ~15%, so 0.8 and the band [0.7, 1.4] are 2-3 sigma from the
   // measured values, and equal spreads (pairing lost) fail the first.
   EXPECT_LT(paired, 0.8 * combined);
