@@ -125,13 +125,7 @@ void write_parameters(common::JsonWriter& json, const FitResult& fit) {
     number("bootstrap_std", e.bootstrap_std);
     json.key("bootstrap_values").begin_array();
     if (!failed) {
-      for (const double x : e.bootstrap_values) {
-        if (std::isfinite(x)) {
-          json.value(x);
-        } else {
-          json.null();
-        }
-      }
+      for (const double x : e.bootstrap_values) json.value(x);  // NaN (not converged) as null
     }
     json.end_array();
     json.key("at_bound").value(e.at_bound);
