@@ -98,6 +98,7 @@ SimulateOutcome simulate_one(const sim::io::SceneSpec& spec, const fs::path& pat
     text += "; newton: " + std::to_string(summary.newton_steps) + " steps, " +
             std::to_string(summary.factorizations) + " factorisations, " +
             std::to_string(summary.pcg_iterations) + " PCG iterations, " +
+            std::to_string(summary.correction_columns) + " correction columns, " +
             std::to_string(summary.fire_fallbacks) + " FIRE fallbacks";
   }
   line.finish(text);

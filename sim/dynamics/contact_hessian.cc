@@ -121,6 +121,7 @@ bool ContactHessian<D>::assemble(const Configuration<D>& c, const NeighborList<D
   for (int p = 0; p < n; ++p) {
     for (int b = 0; b < D; ++b) value[outer[D * p + b]] = shift;
   }
+  blocks_.assign(keys_.size(), Mat<D>::Zero());
   for (const auto& ct : contacts_) {
     const Vec<D> u = ct.d / ct.r;
     Mat<D> k = stiffness * u * u.transpose();
@@ -134,6 +135,7 @@ bool ContactHessian<D>::assemble(const Configuration<D>& c, const NeighborList<D
         static_cast<int>(std::lower_bound(begin, end, std::make_pair(ct.p, ct.q)) - keys_.begin());
     assert(e < first_[ct.p + 1] && keys_[e].second == ct.q);
     const int rank = e - first_[ct.p];
+    blocks_[e] += k;
     for (int b = 0; b < D; ++b) {
       const int col_p = outer[D * ct.p + b];
       const int col_q = outer[D * ct.q + b];

@@ -48,8 +48,16 @@ class ContactHessian {
 
   // Particles counted as rattlers by the last assemble (0 without stabilize_rattlers).
   int rattlers() const { return rattlers_; }
+  // Per particle, 1 for a rattler of the last assemble.
+  const std::vector<char>& rattler_flags() const { return rattler_; }
   // Touching pairs (with images, without self-pairs) seen by the last assemble.
   std::size_t contacts() const { return contacts_.size(); }
+  // The touching pairs (p, q), p < q, of the last assemble, sorted and unique (the images of a
+  // pair are one key), and for each the D x D block k it added to H (summed over its images;
+  // H_pp += k, H_qq += k, H_qp -= k).
+  using Key = std::pair<std::uint32_t, std::uint32_t>;
+  const std::vector<Key>& keys() const { return keys_; }
+  const std::vector<Mat<D>>& key_blocks() const { return blocks_; }
 
  private:
   struct Contact {
@@ -65,6 +73,7 @@ class ContactHessian {
 
   std::vector<Contact> contacts_;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> keys_;      // sorted unique (p, q)
+  std::vector<Mat<D>> blocks_;                                     // per key
   std::vector<std::pair<std::uint32_t, std::uint32_t>> new_keys_;  // scratch
   std::vector<int> first_;     // keys_ of particle p: [first_[p], first_[p + 1])
   std::vector<char> rattler_;  // per particle

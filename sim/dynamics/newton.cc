@@ -1,9 +1,13 @@
 #include "sim/dynamics/newton.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace sim {
 
@@ -21,18 +25,135 @@ constexpr double kEnergyRoundoff = 1e-12;
 // force_tol: the linear model then puts the largest force well below tolerance.
 constexpr double kLinearResidualFactor = 0.1;
 
+// A pair's eigen-components below this fraction of its largest are left out of the correction:
+// for a single contact that is the stress term, K delta / r against the normal stiffness K.
+constexpr double kCorrectionComponentRatio = 0.25;
+
+// z = (M + W S W^T)^-1 r: the kept factorisation and its correction.
+template <int D>
+void precondition(NewtonWorkspace<D>& ws, const Eigen::VectorXd& r, Eigen::VectorXd& z) {
+  ws.factor_solve.solve(ws.solver, r, z);
+  ws.correction.correct(r, z);
+}
+
+// What changed about a touching pair since the factorisation, in the top bits of its tag.
+enum class PairChange : std::uint64_t { kMade = 1, kBroken = 2, kRattler = 3 };
+
+std::uint64_t pair_tag(const std::pair<std::uint32_t, std::uint32_t>& key, PairChange change) {
+  return (static_cast<std::uint64_t>(change) << 62) |
+         (static_cast<std::uint64_t>(key.first) << 31) | key.second;
+}
+
+// What a factorisation costs in solves with it, counted in flops: sum_j c_j^2 for the
+// factorisation (c_j the non-zeros below the diagonal in column j of L) against 2 nnz(L) for the
+// two triangular solves plus 2 nnz(H) for the product with H of a PCG iteration.
+double factorisation_cost_ratio(const SparseLdlt& factor, Eigen::Index hessian_nonzeros) {
+  const auto& l = factor.matrixL().nestedExpression();
+  const int* outer = l.outerIndexPtr();
+  double factorisation = 0.0;
+  double solve = 2.0 * static_cast<double>(hessian_nonzeros);
+  for (Eigen::Index j = 0; j < l.outerSize(); ++j) {
+    const double c = outer[j + 1] - outer[j];  // L is stored strictly lower
+    factorisation += c * c;
+    solve += 2.0 * c;
+  }
+  return solve > 0.0 ? factorisation / solve : 0.0;
+}
+
+// Brings ws.correction to the touching pairs of ws.hessian that differ from the factorised H.
+// False if that takes more than max_columns columns or the corrected matrix is not positive
+// definite: then H is to be refactorised.
+template <int D>
+bool update_correction(NewtonWorkspace<D>& ws, int max_columns) {
+  if (max_columns <= 0) return true;
+  const auto& keys = ws.hessian.keys();
+  const auto& blocks = ws.hessian.key_blocks();
+  const auto& rattler = ws.hessian.rattler_flags();
+  const auto& old_keys = ws.factor_keys;
+  const auto& old_rattler = ws.factor_rattlers;
+  struct Change {
+    std::uint64_t tag;
+    std::uint32_t p;
+    std::uint32_t q;
+    Mat<D> block;  // enters the correction with sign +1
+  };
+  std::vector<Change> changes;
+  std::size_t a = 0;
+  std::size_t b = 0;
+  while (a < old_keys.size() || b < keys.size()) {
+    if (b == keys.size() || (a < old_keys.size() && old_keys[a] < keys[b])) {
+      const auto [p, q] = old_keys[a];
+      changes.push_back({pair_tag(old_keys[a], PairChange::kBroken), p, q, -ws.factor_blocks[a]});
+      ++a;
+    } else if (a == old_keys.size() || keys[b] < old_keys[a]) {
+      const auto [p, q] = keys[b];
+      changes.push_back({pair_tag(keys[b], PairChange::kMade), p, q, blocks[b]});
+      ++b;
+    } else {
+      const auto [p, q] = keys[b];
+      if (rattler[p] != old_rattler[p] || rattler[q] != old_rattler[q]) {
+        changes.push_back(
+            {pair_tag(keys[b], PairChange::kRattler), p, q, blocks[b] - ws.factor_blocks[a]});
+      }
+      ++a;
+      ++b;
+    }
+  }
+  std::vector<std::uint64_t> changed_tags;
+  changed_tags.reserve(changes.size());
+  for (const Change& c : changes) changed_tags.push_back(c.tag);
+  std::sort(changed_tags.begin(), changed_tags.end());
+  const auto changed = [&](std::uint64_t tag) {
+    return std::binary_search(changed_tags.begin(), changed_tags.end(), tag);
+  };
+  bool modified = ws.correction.retain(changed);
+  std::vector<std::uint64_t> present;
+  present.reserve(ws.correction.columns().size());
+  for (const auto& c : ws.correction.columns()) present.push_back(c.tag);
+  std::sort(present.begin(), present.end());
+  const int dofs = static_cast<int>(ws.rhs.size());
+  ws.column.setZero(dofs);
+  Eigen::SelfAdjointEigenSolver<Mat<D>> eigen;
+  for (const Change& change : changes) {
+    if (std::binary_search(present.begin(), present.end(), change.tag)) continue;
+    eigen.compute(change.block);
+    const double largest = eigen.eigenvalues().cwiseAbs().maxCoeff();
+    for (int k = 0; k < D; ++k) {
+      const double lambda = eigen.eigenvalues()[k];
+      if (!(std::abs(lambda) > kCorrectionComponentRatio * largest)) continue;
+      if (ws.correction.size() >= max_columns) return false;
+      LowRankUpdate::Column column;
+      column.tag = change.tag;
+      column.sign = lambda > 0.0 ? 1.0 : -1.0;
+      const double scale = std::sqrt(std::abs(lambda));
+      for (int c = 0; c < D; ++c) {
+        const double v = scale * eigen.eigenvectors()(c, k);
+        column.entry.emplace_back(D * static_cast<int>(change.p) + c, v);
+        column.entry.emplace_back(D * static_cast<int>(change.q) + c, -v);
+      }
+      for (const auto& [row, v] : column.entry) ws.column[row] = v;
+      ws.factor_solve.solve(ws.solver, ws.column, column.z);
+      for (const auto& [row, v] : column.entry) ws.column[row] = 0.0;
+      ws.correction.add(std::move(column));
+      ++ws.correction_columns;
+      modified = true;
+    }
+  }
+  return !modified || ws.correction.refresh();
+}
+
 // Conjugate gradients on ws.hessian (H + lambda I at the current positions) dx = ws.rhs,
-// preconditioned with the factorisation in ws.solver (of an earlier, positive-definite H), from
-// dx = 0 until |r| <= tolerance. Returns the iterations (each one preconditioner solve and one
-// product with H); minus them if it met a direction of negative curvature (H is not positive
-// definite: an instability); 0 if it gave up otherwise (no convergence in max_iterations, zero
-// curvature or a non-positive preconditioned residual, which round-off can make).
+// preconditioned with the factorisation in ws.solver (of an earlier, positive-definite H) and its
+// correction, from dx = 0 until |r| <= tolerance. Returns the iterations (each one preconditioner
+// solve and one product with H); minus them if it met a direction of negative curvature (H is not
+// positive definite: an instability); 0 if it gave up otherwise (no convergence in max_iterations,
+// zero curvature or a non-positive preconditioned residual, which round-off can make).
 template <int D>
 int preconditioned_cg(NewtonWorkspace<D>& ws, double tolerance, int max_iterations) {
   const auto h = ws.hessian.lower().template selfadjointView<Eigen::Lower>();
   ws.step.setZero(ws.rhs.size());
   ws.residual = ws.rhs;
-  ws.factor_solve.solve(ws.solver, ws.residual, ws.preconditioned);
+  precondition(ws, ws.residual, ws.preconditioned);
   ws.direction = ws.preconditioned;
   double rz = ws.residual.dot(ws.preconditioned);
   for (int k = 1; k <= max_iterations; ++k) {
@@ -44,7 +165,7 @@ int preconditioned_cg(NewtonWorkspace<D>& ws, double tolerance, int max_iteratio
     ws.step += a * ws.direction;
     ws.residual -= a * ws.product;
     if (ws.residual.norm() <= tolerance) return k;
-    ws.factor_solve.solve(ws.solver, ws.residual, ws.preconditioned);
+    precondition(ws, ws.residual, ws.preconditioned);
     const double rz_next = ws.residual.dot(ws.preconditioned);
     ws.direction = ws.preconditioned + (rz_next / rz) * ws.direction;
     rz = rz_next;
@@ -111,8 +232,10 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
       assembled = true;
     };
     bool solved = false;
-    if (!refactor && ws.factored) {
-      assemble();
+    if (!refactor && ws.factored) assemble();
+    if (!refactor && ws.factored &&
+        (ws.factor_cost_ratio < params.correction_cost_ratio ||
+         update_correction(ws, params.max_corrections))) {
       const double tolerance =
           std::max(params.pcg_tolerance * ws.rhs.norm(), kLinearResidualFactor * force_tol);
       const int pcg = preconditioned_cg(ws, tolerance, params.max_pcg_iterations);
@@ -162,6 +285,11 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
         continue;
       }
       ws.factor_solve.prepare(ws.solver);
+      ws.factor_cost_ratio = factorisation_cost_ratio(ws.solver, ws.hessian.lower().nonZeros());
+      ws.factor_keys = ws.hessian.keys();
+      ws.factor_blocks = ws.hessian.key_blocks();
+      ws.factor_rattlers = ws.hessian.rattler_flags();
+      ws.correction.clear();
       ws.factored = true;
       fresh = true;
       ws.factor_solve.solve(ws.solver, ws.rhs, ws.step);

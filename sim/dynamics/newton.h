@@ -20,6 +20,18 @@
 // factorisation. The first step with a new factorisation is the plain Newton step. Solves with
 // the factorisation go by supernodes (ChainedLdltSolve).
 //
+// NOTE: what makes the kept factorisation age is mostly contacts made and broken (each one a
+// block of H that the factorisation does not have; PCG pays about an iteration for each), not
+// the slow drift of the contacts it has. So the preconditioner is corrected (LowRankUpdate) by
+// the blocks of the touching pairs that differ from the factorised H: + the block of each pair
+// made since, - the factorised block of each pair broken since, and the change of the block of
+// each pair kept whose particles became or stopped being rattlers (their stress terms dropped or
+// restored: without it, a broken contact that leaves a rattler would leave a negative stress
+// term in the corrected matrix). Each block enters as its eigen-components above a quarter of
+// its largest (for a single contact the normal stiffness; the much smaller stress term is left
+// to PCG). Each new column costs one solve; beyond max_corrections columns, or if the corrected
+// matrix is not positive definite, H is refactorised.
+//
 // Fallback to FIRE (fire_relax from the current state) when Newton does not apply:
 // - the largest force is at least newton_below (far from equilibrium: preparation from a random
 //   placement, or the start of a large step); FIRE runs until it is below, then Newton;
@@ -43,6 +55,7 @@
 #include "sim/dynamics/contact_hessian.h"
 #include "sim/dynamics/fire.h"
 #include "sim/dynamics/ldlt_solve.h"
+#include "sim/dynamics/low_rank_update.h"
 #include "sim/dynamics/relax_result.h"
 #include "sim/dynamics/system.h"
 
@@ -69,6 +82,20 @@ struct NewtonParams {
   // max_damped_steps).
   double pcg_tolerance = 1e-4;
   int max_pcg_iterations = 20;
+  // Columns of the low-rank correction of the kept factorisation (0: no correction), used only
+  // where a factorisation costs at least correction_cost_ratio solves (counted in flops; see
+  // NewtonWorkspace::factor_cost_ratio).
+  // NOTE: 40 from measurements at the matched tolerance of the LAMMPS comparison, time with /
+  // without the correction: 3D N = 512 (ratio 114-132): 0.64-0.68 at p~ = 0.05, 0.85-1.05 at
+  // p~ = 1e-3 (two sessions);
+  // 2D N = 2048, p~ = 0.05 (ratio 45): 0.87; 2D N = 1024 (ratio 25-33): 0.99 at p~ = 0.05, 1.07
+  // at 1e-3; 2D N = 256 (11-18): 1.03 and 1.09. Where a factorisation is cheap, refactorising
+  // gains as much, and the refactorisations the correction saves are also where a stale
+  // preconditioner made PCG search long enough to meet an instability's negative curvature:
+  // with the correction PCG converges in a few iterations and the instability is met later, as
+  // a stalled line search (more FIRE fallbacks at low p~).
+  int max_corrections = 32;
+  double correction_cost_ratio = 40.0;
   int max_backtracks = 12;  // halvings of the step in the line search
   int max_stalls = 3;
   // Levenberg-Marquardt: where H + lambda I is not positive definite (away from a minimum, or in
@@ -104,9 +131,12 @@ struct NewtonWorkspace {
   long long analyses = 0;
   long long newton_steps = 0;
   long long fallbacks = 0;
-  long long pcg_solves = 0;      // steps solved by preconditioned conjugate gradients
-  long long pcg_iterations = 0;  // their iterations (one preconditioner solve each)
-  long long pcg_failures = 0;    // PCG solves that gave up (then H was refactorised)
+  long long pcg_solves = 0;          // steps solved by preconditioned conjugate gradients
+  long long pcg_iterations = 0;      // their iterations (one preconditioner solve each)
+  long long pcg_failures = 0;        // PCG solves that gave up (then H was refactorised)
+  long long correction_columns = 0;  // columns added to the correction (one solve each)
+  // Flops of the kept factorisation over those of one PCG iteration with it (set with it).
+  double factor_cost_ratio = 0.0;
   Eigen::VectorXd rhs;
   Eigen::VectorXd step;
   Eigen::VectorXd residual;  // PCG scratch
@@ -114,11 +144,19 @@ struct NewtonWorkspace {
   Eigen::VectorXd preconditioned;
   Eigen::VectorXd product;
   ChainedLdltSolve factor_solve;  // solves with the factorisation in solver
+  // The touching pairs of the factorised H and their blocks; the correction for the pairs that
+  // differ now.
+  std::vector<typename ContactHessian<D>::Key> factor_keys;
+  std::vector<Mat<D>> factor_blocks;
+  std::vector<char> factor_rattlers;
+  LowRankUpdate correction;
+  Eigen::VectorXd column;  // scratch: one dense column of W
 
   // Forgets the factorisation and the analysis (the counters and allocations stay).
   void reset() {
     factored = false;
     analyzed = false;
+    correction.clear();
   }
   std::vector<Vec<D>> start_position;
   std::vector<Vec<D>> start_force;

@@ -36,6 +36,7 @@ struct RunSummary {
   long long newton_steps = 0;
   long long factorizations = 0;
   long long pcg_iterations = 0;
+  long long correction_columns = 0;  // columns of the kept factorisation's low-rank correction
   long long fire_fallbacks = 0;
 };
 

@@ -290,6 +290,7 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     summary.newton_steps = newton_workspace.newton_steps;
     summary.factorizations = newton_workspace.factorizations;
     summary.pcg_iterations = newton_workspace.pcg_iterations;
+    summary.correction_columns = newton_workspace.correction_columns;
     summary.fire_fallbacks = newton_workspace.fallbacks;
   };
   std::int64_t last_checkpoint = start_step;

@@ -280,8 +280,8 @@ TEST_F(Cli, NewtonReportsItsLinearAlgebra) {
                             " --set gamma_max=0.02 --set relax.method=newton");
   ASSERT_EQ(newton.exit_code, 0) << newton.out;
   const std::regex re(
-      "newton: ([0-9]+) steps, ([0-9]+) factorisations, ([0-9]+) PCG iterations, ([0-9]+) FIRE "
-      "fallbacks");
+      "newton: ([0-9]+) steps, ([0-9]+) factorisations, ([0-9]+) PCG iterations, ([0-9]+) "
+      "correction columns, ([0-9]+) FIRE fallbacks");
   std::smatch m;
   ASSERT_TRUE(std::regex_search(newton.out, m, re)) << newton.out;
   // 20 strain steps: at least one Newton step each, and a first factorisation (nothing is kept

@@ -245,6 +245,55 @@ TYPED_TEST(Newton, KeptWorkspaceFindsTheMinimumAFreshOneFinds) {
             0);
 }
 
+// Strain steps with one kept workspace, with and without the low-rank correction of its
+// factorisation: the same minima, and with the correction the contacts made and broken cost
+// columns (one solve each) instead of PCG iterations and refactorisations.
+TYPED_TEST(Newton, CorrectedFactorisationServesAcrossContactChanges) {
+  constexpr int D = TypeParam::value;
+  // N = 64, 20 steps of 1e-3: contacts are made and broken from step 7 (3D) and 11 (2D) on,
+  // and one plastic event (step 12 in 3D, 18 in 2D), after which both land in one minimum.
+  constexpr int kCorrectionN = 64;
+  constexpr int kSteps = 20;
+  constexpr double kStep = 1e-3;
+  // Minima found to kTightForceTol agree to ~ f_tol / lambda_min; lambda_min >~ 1e-5 K at
+  // N = 64, p~ = 0.05: 1e-6 D_s, and 1e-5 leaves a factor 10.
+  constexpr double kSameMinimumTol = 1e-5;
+  const Configuration<D> packing = testing::jammed<D>(kCorrectionN, kPTilde, 3);
+  NewtonParams plain;
+  plain.max_corrections = 0;
+  NewtonParams corrected;
+  ASSERT_GT(corrected.max_corrections, 0);
+  // At N = 64 a factorisation costs ~10 solves, below the default cost ratio: force it.
+  corrected.correction_cost_ratio = 0.0;
+  NewtonWorkspace<D> ws_plain;
+  NewtonWorkspace<D> ws_corrected;
+  System<D> a = system_of(packing);
+  System<D> b = system_of(packing);
+  for (int step = 1; step <= kSteps; ++step) {
+    a.config.shear_affine(kStep, step * kStep);
+    b.config.shear_affine(kStep, step * kStep);
+    a.note_moved(kStep * a.config.box.lengths()[1]);
+    b.note_moved(kStep * b.config.box.lengths()[1]);
+    const RelaxResult ra = newton_relax(a, plain, kTightForceTol, 1000000, &ws_plain);
+    const RelaxResult rb = newton_relax(b, corrected, kTightForceTol, 1000000, &ws_corrected);
+    ASSERT_TRUE(ra.converged) << "step " << step << ": " << ra.reason;
+    ASSERT_TRUE(rb.converged) << "step " << step << ": " << rb.reason;
+    ASSERT_LT(largest_difference(a, b), kSameMinimumTol) << "step " << step;
+  }
+  EXPECT_EQ(ws_plain.correction_columns, 0);
+  EXPECT_GT(ws_corrected.correction_columns, 0) << "no contact changed: the test tests nothing";
+  EXPECT_LE(ws_corrected.factorizations, ws_plain.factorizations);
+  EXPECT_LT(ws_corrected.pcg_iterations + ws_corrected.correction_columns +
+                ws_corrected.factorizations * (kCorrectionN * D),
+            ws_plain.pcg_iterations + ws_plain.factorizations * (kCorrectionN * D))
+      << "solves, counting a factorisation as one solve per unknown";
+  this->RecordProperty("pcg_iterations_plain", std::to_string(ws_plain.pcg_iterations));
+  this->RecordProperty("pcg_iterations_corrected", std::to_string(ws_corrected.pcg_iterations));
+  this->RecordProperty("factorizations_plain", std::to_string(ws_plain.factorizations));
+  this->RecordProperty("factorizations_corrected", std::to_string(ws_corrected.factorizations));
+  this->RecordProperty("correction_columns", std::to_string(ws_corrected.correction_columns));
+}
+
 TYPED_TEST(Newton, FallsBackToFireFarFromEquilibrium) {
   constexpr int D = TypeParam::value;
   // A random placement with deep overlaps: Newton's region of validity is far away.
