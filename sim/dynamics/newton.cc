@@ -60,12 +60,16 @@ double factorisation_cost_ratio(const SparseLdlt& factor, Eigen::Index hessian_n
   return solve > 0.0 ? factorisation / solve : 0.0;
 }
 
+enum class Correction {
+  kReady,               // the corrected factorisation is the preconditioner
+  kTooMany,             // more than max_columns columns: refactorise
+  kNotPositiveDefinite  // the corrected matrix is not positive definite (or is singular)
+};
+
 // Brings ws.correction to the touching pairs of ws.hessian that differ from the factorised H.
-// False if that takes more than max_columns columns or the corrected matrix is not positive
-// definite: then H is to be refactorised.
 template <int D>
-bool update_correction(NewtonWorkspace<D>& ws, int max_columns) {
-  if (max_columns <= 0) return true;
+Correction update_correction(NewtonWorkspace<D>& ws, int max_columns) {
+  if (max_columns <= 0) return Correction::kReady;
   const auto& keys = ws.hessian.keys();
   const auto& blocks = ws.hessian.key_blocks();
   const auto& rattler = ws.hessian.rattler_flags();
@@ -121,7 +125,7 @@ bool update_correction(NewtonWorkspace<D>& ws, int max_columns) {
     for (int k = 0; k < D; ++k) {
       const double lambda = eigen.eigenvalues()[k];
       if (!(std::abs(lambda) > kCorrectionComponentRatio * largest)) continue;
-      if (ws.correction.size() >= max_columns) return false;
+      if (ws.correction.size() >= max_columns) return Correction::kTooMany;
       LowRankUpdate::Column column;
       column.tag = change.tag;
       column.sign = lambda > 0.0 ? 1.0 : -1.0;
@@ -139,7 +143,8 @@ bool update_correction(NewtonWorkspace<D>& ws, int max_columns) {
       modified = true;
     }
   }
-  return !modified || ws.correction.refresh();
+  return !modified || ws.correction.refresh() ? Correction::kReady
+                                              : Correction::kNotPositiveDefinite;
 }
 
 // Conjugate gradients on ws.hessian (H + lambda I at the current positions) dx = ws.rhs,
@@ -232,10 +237,26 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
       assembled = true;
     };
     bool solved = false;
-    if (!refactor && ws.factored) assemble();
-    if (!refactor && ws.factored &&
-        (ws.factor_cost_ratio < params.correction_cost_ratio ||
-         update_correction(ws, params.max_corrections))) {
+    bool by_pcg = !refactor && ws.factored;
+    if (by_pcg) {
+      assemble();
+      if (ws.factor_cost_ratio >= params.correction_cost_ratio) {
+        const Correction c = update_correction(ws, params.max_corrections);
+        if (c == Correction::kNotPositiveDefinite && damping == 0.0 &&
+            params.max_damped_steps == 0) {
+          // The kept factorisation corrected for the contacts made and broken is not positive
+          // definite, so neither, most likely, is H (an instability); a factorisation would
+          // mostly confirm it. The next Newton phase refactorises.
+          ws.factored = false;
+          return stop(PhaseEnd::kFallback,
+                      "corrected factorisation not positive definite at "
+                      "newton step " +
+                          std::to_string(phase.steps));
+        }
+        by_pcg = c == Correction::kReady;
+      }
+    }
+    if (by_pcg) {
       const double tolerance =
           std::max(params.pcg_tolerance * ws.rhs.norm(), kLinearResidualFactor * force_tol);
       const int pcg = preconditioned_cg(ws, tolerance, params.max_pcg_iterations);

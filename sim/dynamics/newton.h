@@ -29,8 +29,9 @@
 // restored: without it, a broken contact that leaves a rattler would leave a negative stress
 // term in the corrected matrix). Each block enters as its eigen-components above a quarter of
 // its largest (for a single contact the normal stiffness; the much smaller stress term is left
-// to PCG). Each new column costs one solve; beyond max_corrections columns, or if the corrected
-// matrix is not positive definite, H is refactorised.
+// to PCG). Each new column costs one solve; beyond max_corrections columns H is refactorised. If
+// the corrected matrix is not positive definite, H most likely is not either (an instability):
+// FIRE takes over without the factorisation that would confirm it.
 //
 // Fallback to FIRE (fire_relax from the current state) when Newton does not apply:
 // - the largest force is at least newton_below (far from equilibrium: preparation from a random
