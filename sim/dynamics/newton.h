@@ -87,9 +87,8 @@ struct NewtonParams {
   // where a factorisation costs at least correction_cost_ratio solves (counted in flops; see
   // NewtonWorkspace::factor_cost_ratio).
   // NOTE: 40 from measurements at the matched tolerance of the LAMMPS comparison, time with /
-  // without the correction: 3D N = 512 (ratio 114-132): 0.64-0.68 at p~ = 0.05, 0.85-1.05 at
-  // p~ = 1e-3 (two sessions);
-  // 2D N = 2048, p~ = 0.05 (ratio 45): 0.87; 2D N = 1024 (ratio 25-33): 0.99 at p~ = 0.05, 1.07
+  // without the correction: 3D N = 512 (ratio 114-132): 0.66 at p~ = 0.05, 0.92 at p~ = 1e-3;
+  // 2D N = 2048, p~ = 0.05 (ratio 45): 0.80; 2D N = 1024 (ratio 25-33): 0.99 at p~ = 0.05, 1.07
   // at 1e-3; 2D N = 256 (11-18): 1.03 and 1.09. Where a factorisation is cheap, refactorising
   // gains as much, and the refactorisations the correction saves are also where a stale
   // preconditioner made PCG search long enough to meet an instability's negative curvature:

@@ -725,13 +725,16 @@ def explanation(results, micro, ys_kernel):
         f"docs/physics.md), not the evaluations. It is the faster of yieldscale's two methods "
         f"in {', '.join(newton_faster) or 'no case'}"
         + (f", and the slower in {', '.join(newton_slower)}" if newton_slower else "") + ". "
-        "Where it falls short of the goal: at p~ = 1e-3 in 2D N = 1024 most strain steps cross "
-        "a plastic event (the first drop of mu comes within a few steps), where the Hessian is "
-        "not positive definite and Newton hands over to FIRE, whose iterations through the "
-        "events are most of the cost; in 3D the factor fills in (about 240k non-zeros for 1536 "
-        "unknowns, 10x the Hessian's: sim_bench BM_NewtonAlgebra), so one factorisation costs "
-        "as much as about 1500 force evaluations and each PCG iteration about 10, more than the "
-        "evaluations it saves, and FIRE is the faster method.")
+        "Where it falls short of the goal: at p~ = 1e-3 most strain steps of the larger systems "
+        "cross a plastic event (the first drop of mu comes within a few steps), where the "
+        "Hessian is not positive definite and Newton hands over to FIRE, whose iterations "
+        "through the events are most of the cost (and in 3D each event also costs "
+        "refactorisations); in 3D the factor fills in (about 240k non-zeros for 1536 unknowns, "
+        "10x the Hessian's: sim_bench BM_NewtonAlgebra), so one factorisation costs as much as "
+        "about 1500 force evaluations and each PCG iteration about 10. Between events the "
+        "kept factorisation, corrected for the contacts made and broken since (docs/physics.md), "
+        "saves most refactorisations, which is what puts Newton ahead of FIRE in 3D at "
+        "p~ = 0.05; each PCG iteration still costs as much as several of FIRE's evaluations.")
     L.append("")
     same_p, diff_p, ratios = [], [], []
     for c in results:
