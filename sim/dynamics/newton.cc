@@ -32,7 +32,7 @@ constexpr double kCorrectionComponentRatio = 0.25;
 // z = (M + W S W^T)^-1 r: the kept factorisation and its correction.
 template <int D>
 void precondition(NewtonWorkspace<D>& ws, const Eigen::VectorXd& r, Eigen::VectorXd& z) {
-  ws.factor_solve.solve(ws.solver, r, z);
+  ws.factor.solve(r, z);
   ws.correction.correct(r, z);
 }
 
@@ -44,20 +44,12 @@ std::uint64_t pair_tag(const std::pair<std::uint32_t, std::uint32_t>& key, PairC
          (static_cast<std::uint64_t>(key.first) << 31) | key.second;
 }
 
-// What a factorisation costs in solves with it, counted in flops: sum_j c_j^2 for the
-// factorisation (c_j the non-zeros below the diagonal in column j of L) against 2 nnz(L) for the
-// two triangular solves plus 2 nnz(H) for the product with H of a PCG iteration.
-double factorisation_cost_ratio(const SparseLdlt& factor, Eigen::Index hessian_nonzeros) {
-  const auto& l = factor.matrixL().nestedExpression();
-  const int* outer = l.outerIndexPtr();
-  double factorisation = 0.0;
-  double solve = 2.0 * static_cast<double>(hessian_nonzeros);
-  for (Eigen::Index j = 0; j < l.outerSize(); ++j) {
-    const double c = outer[j + 1] - outer[j];  // L is stored strictly lower
-    factorisation += c * c;
-    solve += 2.0 * c;
-  }
-  return solve > 0.0 ? factorisation / solve : 0.0;
+// What a factorisation costs in solves with it, counted in multiply-adds: the factorisation
+// against the two triangular solves plus the product with H of a PCG iteration.
+template <int D>
+double factorisation_cost_ratio(const BlockLdlt<D>& factor, Eigen::Index hessian_nonzeros) {
+  const double solve = factor.solve_flops() + 2.0 * static_cast<double>(hessian_nonzeros);
+  return solve > 0.0 ? factor.factorisation_flops() / solve : 0.0;
 }
 
 enum class Correction {
@@ -136,7 +128,7 @@ Correction update_correction(NewtonWorkspace<D>& ws, int max_columns) {
         column.entry.emplace_back(D * static_cast<int>(change.q) + c, -v);
       }
       for (const auto& [row, v] : column.entry) ws.column[row] = v;
-      ws.factor_solve.solve(ws.solver, ws.column, column.z);
+      ws.factor.solve(ws.column, column.z);
       for (const auto& [row, v] : column.entry) ws.column[row] = 0.0;
       ws.correction.add(std::move(column));
       ++ws.correction_columns;
@@ -148,7 +140,7 @@ Correction update_correction(NewtonWorkspace<D>& ws, int max_columns) {
 }
 
 // Conjugate gradients on ws.hessian (H + lambda I at the current positions) dx = ws.rhs,
-// preconditioned with the factorisation in ws.solver (of an earlier, positive-definite H) and its
+// preconditioned with the factorisation in ws.factor (of an earlier, positive-definite H) and its
 // correction, from dx = 0 until |r| <= tolerance. Returns the iterations (each one preconditioner
 // solve and one product with H); minus them if it met a direction of negative curvature (H is not
 // positive definite: an instability); 0 if it gave up otherwise (no convergence in max_iterations,
@@ -281,19 +273,17 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
       ws.factored = false;
       if (!assembled) assemble();
       if (!ws.analyzed) {
-        ws.solver.analyzePattern(ws.hessian.lower());
+        ws.factor.analyze(ws.hessian.lower());
         ws.analyzed = true;
         ++ws.analyses;
       }
-      ws.solver.factorize(ws.hessian.lower());
+      const bool factorized = ws.factor.factorize(ws.hessian.lower());
       ++ws.factorizations;
-      if (ws.solver.info() != Eigen::Success) {
+      if (!factorized) {
         return stop(PhaseEnd::kFallback,
                     "factorisation failed at newton step " + std::to_string(phase.steps));
       }
-      const auto& pivots = ws.solver.vectorD();
-      long long negative = 0;
-      for (Eigen::Index k = 0; k < pivots.size(); ++k) negative += !(pivots[k] > 0.0);
+      const long long negative = ws.factor.non_positive_pivots();
       if (negative > 0) {
         // Not positive definite: raise the Levenberg-Marquardt shift and refactorise.
         damping = damping == 0.0 ? params.damping_start : 10.0 * damping;
@@ -305,15 +295,14 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
         refactor = true;
         continue;
       }
-      ws.factor_solve.prepare(ws.solver);
-      ws.factor_cost_ratio = factorisation_cost_ratio(ws.solver, ws.hessian.lower().nonZeros());
+      ws.factor_cost_ratio = factorisation_cost_ratio(ws.factor, ws.hessian.lower().nonZeros());
       ws.factor_keys = ws.hessian.keys();
       ws.factor_blocks = ws.hessian.key_blocks();
       ws.factor_rattlers = ws.hessian.rattler_flags();
       ws.correction.clear();
       ws.factored = true;
       fresh = true;
-      ws.factor_solve.solve(ws.solver, ws.rhs, ws.step);
+      ws.factor.solve(ws.rhs, ws.step);
     }
     double slope = 0.0;  // F . dx: the energy decrease the linear model predicts per unit step
     double step2 = 0.0;  // largest |dx_i|^2

@@ -6,8 +6,9 @@
 // H the contact Hessian (ContactHessian, rattlers' stress terms dropped), lambda = shift * K a
 // tiny shift that makes the zero modes (global translations, contact-free rattlers) harmless,
 // and <F> the mean force (zero up to round-off: removed so the translations get no step), with
-// Eigen's SimplicialLDLT (AMD ordering; the symbolic analysis is kept while the set of touching
-// pairs is unchanged), or PCG preconditioned with an earlier factorisation (below). dx is capped so
+// a factorisation by particle blocks (BlockLdlt: AMD ordering of the particles; the symbolic
+// analysis is kept while the set of touching pairs is unchanged), or PCG preconditioned with an
+// earlier factorisation (below). dx is capped so
 // that no particle moves more than max_step, then a backtracking line search on the energy accepts
 // the step (Armijo, or, where the energy change is below round-off, a lower largest force).
 //
@@ -17,8 +18,7 @@
 // solve and one product with H, where a new factorisation costs tens to hundreds of solves. H is
 // refactorised when PCG gives up (no convergence in max_pcg_iterations), after a step where it
 // needed more than half of them, and after a failed line search or a non-descent step with a kept
-// factorisation. The first step with a new factorisation is the plain Newton step. Solves with
-// the factorisation go by supernodes (ChainedLdltSolve).
+// factorisation. The first step with a new factorisation is the plain Newton step.
 //
 // NOTE: what makes the kept factorisation age is mostly contacts made and broken (each one a
 // block of H that the factorisation does not have; PCG pays about an iteration for each), not
@@ -49,13 +49,12 @@
 // FIRE iterations; the reason says which phases ran and why they ended.
 #pragma once
 
-#include <Eigen/SparseCholesky>
 #include <limits>
 #include <vector>
 
+#include "sim/dynamics/block_ldlt.h"
 #include "sim/dynamics/contact_hessian.h"
 #include "sim/dynamics/fire.h"
-#include "sim/dynamics/ldlt_solve.h"
 #include "sim/dynamics/low_rank_update.h"
 #include "sim/dynamics/relax_result.h"
 #include "sim/dynamics/system.h"
@@ -121,12 +120,10 @@ struct NewtonParams {
 // pairs), so a run that resets where it writes a checkpoint resumes bit for bit.
 template <int D>
 struct NewtonWorkspace {
-  using Solver = SparseLdlt;
-
   ContactHessian<D> hessian;
-  Solver solver;
-  bool analyzed = false;  // solver holds the analysis of hessian's current pattern
-  bool factored = false;  // solver holds a positive-definite factorisation
+  BlockLdlt<D> factor;
+  bool analyzed = false;  // factor holds the analysis of hessian's current pattern
+  bool factored = false;  // factor holds a positive-definite factorisation
   long long factorizations = 0;
   long long analyses = 0;
   long long newton_steps = 0;
@@ -143,7 +140,6 @@ struct NewtonWorkspace {
   Eigen::VectorXd direction;
   Eigen::VectorXd preconditioned;
   Eigen::VectorXd product;
-  ChainedLdltSolve factor_solve;  // solves with the factorisation in solver
   // The touching pairs of the factorised H and their blocks; the correction for the pairs that
   // differ now.
   std::vector<typename ContactHessian<D>::Key> factor_keys;

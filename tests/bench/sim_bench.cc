@@ -8,6 +8,7 @@
 // real strain steps (affine step, prediction, relaxation at fixed pressure, measurement).
 #include <benchmark/benchmark.h>
 
+#include <Eigen/SparseCholesky>
 #include <cstdio>
 #include <map>
 #include <tuple>
@@ -111,8 +112,9 @@ void BM_StrainStep(benchmark::State& state) {
 }
 
 // One Newton step's linear algebra on a prepared packing (range(2)): 0 assembly of H, 1 the
-// symbolic analysis (AMD ordering), 2 the numeric LDL^T factorisation, 3 one solve with the
-// factor by supernodes (ChainedLdltSolve, what PCG uses), 4 the same solve by Eigen's solve().
+// symbolic analysis (AMD ordering of the particles), 2 the numeric factorisation by particle
+// blocks (BlockLdlt, what Newton uses), 3 one solve with it (what PCG uses per iteration), 4 and
+// 5 the same factorisation and solve by Eigen's scalar SimplicialLDLT (for reference).
 template <int D>
 void BM_NewtonAlgebra(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
@@ -129,29 +131,32 @@ void BM_NewtonAlgebra(benchmark::State& state) {
   auto system = sim::make_system<D>(spec, sim::io::to_configuration<D>(snap));
   sim::NewtonWorkspace<D> ws;
   ws.hessian.assemble(system.config, system.list, 1.0, 1e-10, true);
-  ws.solver.analyzePattern(ws.hessian.lower());
-  ws.solver.factorize(ws.hessian.lower());
-  ws.factor_solve.prepare(ws.solver);
+  ws.factor.analyze(ws.hessian.lower());
+  if (!ws.factor.factorize(ws.hessian.lower())) state.SkipWithError("factorisation failed");
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> scalar;
+  scalar.compute(ws.hessian.lower());
   Eigen::VectorXd b = Eigen::VectorXd::Ones(D * n);
   Eigen::VectorXd x;
   for (auto _ : state) {
     if (part == 0) {
       benchmark::DoNotOptimize(ws.hessian.assemble(system.config, system.list, 1.0, 1e-10, true));
     } else if (part == 1) {
-      ws.solver.analyzePattern(ws.hessian.lower());
+      ws.factor.analyze(ws.hessian.lower());
     } else if (part == 2) {
-      ws.solver.factorize(ws.hessian.lower());
+      benchmark::DoNotOptimize(ws.factor.factorize(ws.hessian.lower()));
     } else if (part == 3) {
-      ws.factor_solve.solve(ws.solver, b, x);
+      ws.factor.solve(b, x);
       benchmark::DoNotOptimize(x.data());
+    } else if (part == 4) {
+      scalar.factorize(ws.hessian.lower());
     } else {
-      x = ws.solver.solve(b);
+      x = scalar.solve(b);
       benchmark::DoNotOptimize(x.data());
     }
   }
   state.counters["dofs"] = static_cast<double>(D * n);
   state.counters["nnz_H_lower"] = static_cast<double>(ws.hessian.lower().nonZeros());
-  state.counters["nnz_L"] = static_cast<double>(ws.solver.matrixL().nestedExpression().nonZeros());
+  state.counters["nnz_L"] = static_cast<double>(D * D * ws.factor.block_nonzeros());
 }
 
 // FIRE or Newton at force_tol 6.25e-9 (lammps_compare.sh's matched tolerance), from the same
@@ -194,11 +199,11 @@ BENCHMARK(BM_Forces<3>)->Apply([](auto* b) { ForceArgs(b, 512); });
 BENCHMARK(BM_StrainStep<2>)->Apply([](auto* b) { StepArgs(b, 1024); }) -> Iterations(3);
 BENCHMARK(BM_StrainStep<3>)->Apply([](auto* b) { StepArgs(b, 512); }) -> Iterations(3);
 BENCHMARK(BM_NewtonAlgebra<2>)
-    ->ArgsProduct({{1024}, {0, 1}, {0, 1, 2, 3, 4}})
+    ->ArgsProduct({{1024}, {0, 1}, {0, 1, 2, 3, 4, 5}})
     ->ArgNames({"N", "p_low", "part"})
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NewtonAlgebra<3>)
-    ->ArgsProduct({{512}, {0, 1}, {0, 1, 2, 3, 4}})
+    ->ArgsProduct({{512}, {0, 1}, {0, 1, 2, 3, 4, 5}})
     ->ArgNames({"N", "p_low", "part"})
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_StrainStepMatched<2>)->Apply([](auto* b) { MatchedArgs(b, 1024); }) -> Iterations(3);

@@ -6,10 +6,9 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <Eigen/SparseCholesky>
 #include <random>
 #include <vector>
-
-#include "sim/dynamics/ldlt_solve.h"
 
 namespace sim {
 namespace {
@@ -35,14 +34,12 @@ Eigen::MatrixXd path_matrix(int n, double diagonal) {
 struct Kept {
   Eigen::SparseMatrix<double> lower;
   Eigen::MatrixXd dense;
-  SparseLdlt factor;
-  ChainedLdltSolve solve;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> factor;
 
   explicit Kept(Eigen::MatrixXd a) : dense(std::move(a)) {
     const Eigen::SparseMatrix<double> full = dense.sparseView();
     lower = full.triangularView<Eigen::Lower>();
     factor.compute(lower);
-    solve.prepare(factor);
   }
 
   LowRankUpdate::Column column(std::uint64_t tag, double sign,
@@ -53,7 +50,7 @@ struct Kept {
     c.entry = std::move(entry);
     Eigen::VectorXd w = Eigen::VectorXd::Zero(dense.rows());
     for (const auto& [row, v] : c.entry) w[row] = v;
-    solve.solve(factor, w, c.z);
+    c.z = factor.solve(w);
     return c;
   }
 
@@ -69,8 +66,7 @@ struct Kept {
   }
 
   double backward_error(LowRankUpdate& u, const Eigen::VectorXd& b) {
-    Eigen::VectorXd x;
-    solve.solve(factor, b, x);
+    Eigen::VectorXd x = factor.solve(b);
     u.correct(b, x);
     const Eigen::MatrixXd a = corrected(u);
     return (a * x - b).norm() / (a.norm() * x.norm());
@@ -99,7 +95,7 @@ TEST(LowRankUpdate, SolvesWithTheCorrectedMatrix) {
   LowRankUpdate none;
   Eigen::VectorXd x;
   const Eigen::VectorXd b = random_vector(n, 2);
-  m.solve.solve(m.factor, b, x);
+  x = m.factor.solve(b);
   const Eigen::MatrixXd a = m.corrected(u);
   EXPECT_GT((a * x - b).norm() / (a.norm() * x.norm()), 1e3 * kBackwardErrorTol);
 
@@ -132,7 +128,7 @@ TEST(LowRankUpdate, RefusesASingularCorrection) {
   e[7] = 1.0;
   e[8] = -0.5;
   Eigen::VectorXd z;
-  m.solve.solve(m.factor, e, z);
+  z = m.factor.solve(e);
   const double scale = 1.0 / std::sqrt(e.dot(z));
   LowRankUpdate u;
   u.add(m.column(1, -1.0, {{7, scale}, {8, -0.5 * scale}}));

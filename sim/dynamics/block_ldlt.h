@@ -1,0 +1,100 @@
+// Sparse L D L^T factorisation of a contact Hessian by particle blocks.
+//
+// The Hessian of N particles in d dimensions is made of d x d blocks, one per touching pair and
+// one per particle, so its factor is too: P H P^T = L D L^T with P a permutation of particles
+// (AMD on the graph of touching pairs), L unit block lower triangular and D block diagonal.
+// Elimination goes particle by particle, up-looking (row k of L from the rows of the elimination
+// tree below it, as in Davis's LDL). Every indexed operation is a d x d block product (8 or 27
+// multiply-adds per index read, against 1 for a scalar factorisation), so where the factor
+// fills in (3D) the loops run at the speed of small dense products instead of indirect
+// addressing.
+//
+// What it is for: Newton's factorisations and the solves of its preconditioner. The inertia of
+// H is that of D (Sylvester): non_positive_pivots() counts the non-positive pivots of the
+// scalar L D L^T of each diagonal block, which is H's count of non-positive eigenvalues.
+// What it does not do: pivoting (a zero pivot fails the factorisation), or change the pattern
+// without analyze().
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <array>
+#include <vector>
+
+namespace sim {
+
+template <int D>
+class BlockLdlt {
+ public:
+  using Block = Eigen::Matrix<double, D, D>;
+  using BlockVector = Eigen::Matrix<double, D, 1>;
+
+  // Orders and analyses the block pattern of `lower`, the lower triangle (diagonal included) of
+  // a symmetric matrix of D N rows whose non-zeros lie in D x D blocks. The factorisation of
+  // any matrix with this scalar pattern may follow.
+  void analyze(const Eigen::SparseMatrix<double>& lower);
+
+  // Factorises a matrix with the analysed pattern. False if a pivot is zero or not finite.
+  bool factorize(const Eigen::SparseMatrix<double>& lower);
+
+  // Non-positive scalar pivots of the last factorisation (0: positive definite).
+  long long non_positive_pivots() const { return non_positive_; }
+
+  // x = A^-1 b with the last factorisation (x may not alias b).
+  void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const;
+
+  // Work, counted in scalar multiply-adds: of the factorisation, and of one solve.
+  double factorisation_flops() const { return factor_flops_; }
+  double solve_flops() const { return solve_flops_; }
+  // Blocks of L below the diagonal.
+  long long block_nonzeros() const { return static_cast<long long>(row_.size()); }
+
+ private:
+  int n_ = 0;                      // particles
+  std::vector<int> old_of_;        // old_of_[new] = old particle
+  std::vector<int> parent_;        // elimination tree
+  std::vector<int> column_start_;  // of L's columns in row_ and value_ (size n_ + 1)
+  std::vector<int> row_;           // block rows of L, column by column
+  std::vector<Block> value_;       // blocks of L
+  // H permuted, by columns above the diagonal: column k's rows upper_row_[upper_start_[k]..]
+  // and blocks upper_value_, and diagonal blocks.
+  std::vector<int> upper_start_;
+  std::vector<int> upper_row_;
+  std::vector<Block> upper_value_;
+  std::vector<Block> diagonal_in_;
+  // Where each scalar non-zero of `lower` goes: block slot (upper blocks, then diagonal blocks
+  // from upper_row_.size()), and index within the block, transposed or not, and, on the
+  // diagonal, its mirror.
+  struct Target {
+    int slot;
+    int index;
+    int mirror;  // index of the mirrored entry in a diagonal block, or -1
+  };
+  std::vector<Target> target_;
+  // D_k = P^T L diag(d) L^T P (diagonal pivoting): applying D_k^-1 through its factors keeps
+  // the stiff components of a nearly singular block (a particle held by one contact and the
+  // shift), which a product with the explicit inverse (entries ~ 1 / shift) would lose.
+  struct Pivot {
+    Block l;                 // unit lower triangular
+    BlockVector inverse_d;   // 1 / d
+    std::array<int, D> swap; // the transpositions of P, applied in order
+    // y = D_k^-1 y, column by column.
+    template <typename M>
+    void apply(M& y) const;
+  };
+  std::vector<Pivot> pivot_;
+  long long non_positive_ = 0;
+  double factor_flops_ = 0.0;
+  double solve_flops_ = 0.0;
+  // Factorisation scratch.
+  std::vector<Block> y_;
+  std::vector<int> flag_;
+  std::vector<int> pattern_;
+  std::vector<int> filled_;
+  mutable std::vector<BlockVector> z_;
+};
+
+extern template class BlockLdlt<2>;
+extern template class BlockLdlt<3>;
+
+}  // namespace sim

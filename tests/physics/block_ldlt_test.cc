@@ -1,0 +1,143 @@
+// BlockLdlt: the factorisation by particle blocks solves with contact Hessians of jammed
+// packings (2D and 3D) to round-off, refactorises new values on the analysed pattern, counts
+// the non-positive eigenvalues of an indefinite matrix exactly (Sylvester), keeps the stiff
+// components of particles that only the shift holds, and refuses input it cannot factorise.
+#include "sim/dynamics/block_ldlt.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <limits>
+#include <random>
+#include <stdexcept>
+#include <vector>
+
+#include "sim/dynamics/contact_hessian.h"
+#include "tests/support/dims.h"
+#include "tests/support/packings.h"
+
+namespace sim {
+namespace {
+
+// Backward error ||A x - b|| / (||A|| ||x||) of a solve: a backward-stable factorisation gives
+// ~ (entries per row of L, <~ 300) x eps ~ 1e-13 at worst; a wrong or missing block gives O(1).
+constexpr double kBackwardErrorTol = 1e-11;
+constexpr double kHessianShift = 1e-10;  // in K: Newton's shift (NewtonParams::shift)
+
+Eigen::VectorXd random_vector(Eigen::Index n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> normal;
+  Eigen::VectorXd b(n);
+  for (Eigen::Index i = 0; i < n; ++i) b[i] = normal(rng);
+  return b;
+}
+
+template <int D>
+double backward_error(const BlockLdlt<D>& factor, const Eigen::SparseMatrix<double>& lower,
+                      const Eigen::VectorXd& b) {
+  Eigen::VectorXd x;
+  factor.solve(b, x);
+  const Eigen::MatrixXd a = Eigen::MatrixXd(lower).selfadjointView<Eigen::Lower>();
+  return (a * x - b).norm() / (a.norm() * x.norm());
+}
+
+template <int D>
+ContactHessian<D> hessian_of(const Configuration<D>& c, double shift) {
+  System<D> s = testing::system_of(c);
+  s.evaluate_forces();
+  ContactHessian<D> hessian;
+  hessian.assemble(s.config, s.list, testing::kTestStiffness, shift * testing::kTestStiffness,
+                   /*stabilize_rattlers=*/true);
+  return hessian;
+}
+
+template <typename T>
+class BlockLdltTest : public ::testing::Test {};
+TYPED_TEST_SUITE(BlockLdltTest, Dims);
+
+TYPED_TEST(BlockLdltTest, SolvesWithTheHessianOfAJammedPacking) {
+  constexpr int D = TypeParam::value;
+  // p~ = 1e-3 leaves rattlers: particles with no contact or one, held only by the shift, whose
+  // blocks are singular to 1e-10. Their solution components are ~1e10 times the right-hand
+  // side, and the backward error still has to be round-off.
+  for (const double p_tilde : {0.05, 1e-3}) {
+    const ContactHessian<D> hessian =
+        hessian_of<D>(testing::jammed<D>(D == 2 ? 256 : 128, p_tilde, 3), kHessianShift);
+    BlockLdlt<D> factor;
+    factor.analyze(hessian.lower());
+    ASSERT_TRUE(factor.factorize(hessian.lower()));
+    EXPECT_EQ(factor.non_positive_pivots(), 0);
+    for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+      const Eigen::VectorXd b = random_vector(hessian.lower().rows(), seed);
+      EXPECT_LT(backward_error(factor, hessian.lower(), b), kBackwardErrorTol) << p_tilde;
+    }
+    // Work figures: at least the blocks of H below the diagonal are in L (fill only adds).
+    EXPECT_GT(factor.block_nonzeros(), 0);
+    EXPECT_GT(factor.factorisation_flops(), factor.solve_flops());
+  }
+}
+
+TYPED_TEST(BlockLdltTest, RefactorisesNewValuesOnTheAnalysedPattern) {
+  constexpr int D = TypeParam::value;
+  const ContactHessian<D> h = hessian_of<D>(testing::jammed<D>(64, 0.05, 5), kHessianShift);
+  BlockLdlt<D> factor;
+  factor.analyze(h.lower());
+  ASSERT_TRUE(factor.factorize(h.lower()));
+  // Same pattern, other values: the diagonal raised (still positive definite, other factor).
+  Eigen::SparseMatrix<double> other = h.lower();
+  for (int k = 0; k < other.outerSize(); ++k) other.coeffRef(k, k) += 0.5 + 0.01 * k;
+  ASSERT_TRUE(factor.factorize(other));
+  EXPECT_LT(backward_error(factor, other, random_vector(other.rows(), 4)), kBackwardErrorTol);
+  // A different pattern needs analyze() again.
+  Eigen::SparseMatrix<double> fewer = h.lower();
+  fewer.prune([](Eigen::Index row, Eigen::Index col, double) { return row == col; });
+  EXPECT_THROW(factor.factorize(fewer), std::invalid_argument);
+}
+
+TYPED_TEST(BlockLdltTest, CountsTheNonPositiveEigenvaluesOfAnIndefiniteMatrix) {
+  constexpr int D = TypeParam::value;
+  const ContactHessian<D> h = hessian_of<D>(testing::jammed<D>(64, 0.05, 7), kHessianShift);
+  // H - sigma I for sigma between eigenvalues: as many non-positive pivots as eigenvalues below
+  // sigma (Sylvester's law of inertia), whatever the block structure does.
+  const Eigen::MatrixXd dense = Eigen::MatrixXd(h.lower()).selfadjointView<Eigen::Lower>();
+  const Eigen::VectorXd lambda = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(dense).eigenvalues();
+  BlockLdlt<D> factor;
+  factor.analyze(h.lower());
+  const double gap = 1e-6 * lambda.cwiseAbs().maxCoeff();
+  for (int below : {D + 1, 10, 40}) {
+    // The translations are D equal eigenvalues (the shift), and others may be close: sigma goes
+    // in the first clear gap at or above `below`.
+    while (!(lambda[below] - lambda[below - 1] > gap)) ++below;
+    const double sigma = 0.5 * (lambda[below - 1] + lambda[below]);
+    Eigen::SparseMatrix<double> shifted = h.lower();
+    for (int k = 0; k < shifted.outerSize(); ++k) shifted.coeffRef(k, k) -= sigma;
+    ASSERT_TRUE(factor.factorize(shifted));
+    EXPECT_EQ(factor.non_positive_pivots(), below);
+  }
+}
+
+TEST(BlockLdltErrors, RefusesWhatItCannotFactorise) {
+  BlockLdlt<2> factor;
+  // Rows not a multiple of D.
+  Eigen::SparseMatrix<double> odd(5, 5);
+  odd.setIdentity();
+  EXPECT_THROW(factor.analyze(odd), std::invalid_argument);
+  // An entry above the diagonal block: not a lower triangle.
+  Eigen::SparseMatrix<double> upper(4, 4);
+  upper.setIdentity();
+  upper.insert(0, 3) = 0.5;
+  upper.makeCompressed();
+  EXPECT_THROW(factor.analyze(upper), std::invalid_argument);
+  // A zero pivot fails the factorisation.
+  Eigen::SparseMatrix<double> singular(4, 4);
+  singular.setIdentity();
+  singular.coeffRef(2, 2) = 0.0;
+  factor.analyze(singular);
+  EXPECT_FALSE(factor.factorize(singular));
+  // A non-finite entry too.
+  singular.coeffRef(2, 2) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(factor.factorize(singular));
+}
+
+}  // namespace
+}  // namespace sim
