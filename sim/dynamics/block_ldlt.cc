@@ -3,15 +3,13 @@
 #include <Eigen/Cholesky>
 #include <Eigen/OrderingMethods>
 #include <cmath>
-#include <utility>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace sim {
 
-namespace {
-
-}  // namespace
+namespace {}  // namespace
 
 template <int D>
 template <typename M>

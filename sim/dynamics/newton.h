@@ -92,7 +92,9 @@ struct NewtonParams {
   // gains as much, and the refactorisations the correction saves are also where a stale
   // preconditioner made PCG search long enough to meet an instability's negative curvature:
   // with the correction PCG converges in a few iterations and the instability is met later, as
-  // a stalled line search (more FIRE fallbacks at low p~).
+  // a stalled line search (more FIRE fallbacks at low p~). Measured again with the factorisation
+  // by particle blocks (a third of the time in 3D): 3D N = 512, 0.71 at p~ = 0.05 and 1.03 at
+  // 1e-3 (medians of 5 and 3 whole runs).
   int max_corrections = 32;
   double correction_cost_ratio = 40.0;
   int max_backtracks = 12;  // halvings of the step in the line search

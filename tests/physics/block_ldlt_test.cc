@@ -100,7 +100,8 @@ TYPED_TEST(BlockLdltTest, CountsTheNonPositiveEigenvaluesOfAnIndefiniteMatrix) {
   // H - sigma I for sigma between eigenvalues: as many non-positive pivots as eigenvalues below
   // sigma (Sylvester's law of inertia), whatever the block structure does.
   const Eigen::MatrixXd dense = Eigen::MatrixXd(h.lower()).selfadjointView<Eigen::Lower>();
-  const Eigen::VectorXd lambda = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(dense).eigenvalues();
+  const Eigen::VectorXd lambda =
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(dense).eigenvalues();
   BlockLdlt<D> factor;
   factor.analyze(h.lower());
   const double gap = 1e-6 * lambda.cwiseAbs().maxCoeff();
