@@ -9,14 +9,12 @@
 
 namespace sim {
 
-namespace {}  // namespace
-
 template <int D>
 template <typename M>
 void BlockLdlt<D>::Pivot::apply(M& y) const {
   for (int c = 0; c < y.cols(); ++c) {
     auto v = y.col(c);
-    for (int i = 0; i < D; ++i) std::swap(v[i], v[swap[i]]);
+    for (int i = 0; i < D; ++i) std::swap(v[i], v[transposition[i]]);
     for (int i = 1; i < D; ++i) {
       for (int k = 0; k < i; ++k) v[i] -= l(i, k) * v[k];
     }
@@ -24,7 +22,7 @@ void BlockLdlt<D>::Pivot::apply(M& y) const {
     for (int i = D - 2; i >= 0; --i) {
       for (int k = i + 1; k < D; ++k) v[i] -= l(k, i) * v[k];
     }
-    for (int i = D - 1; i >= 0; --i) std::swap(v[i], v[swap[i]]);
+    for (int i = D - 1; i >= 0; --i) std::swap(v[i], v[transposition[i]]);
   }
 }
 
@@ -243,7 +241,7 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
     Pivot& pivot = pivot_[k];
     pivot.l = ldlt.matrixL();
     pivot.inverse_d = d.cwiseInverse();
-    for (int j = 0; j < D; ++j) pivot.swap[j] = ldlt.transpositionsP().indices()[j];
+    for (int j = 0; j < D; ++j) pivot.transposition[j] = ldlt.transpositionsP().indices()[j];
   }
   return true;
 }
