@@ -12,8 +12,8 @@
 // What it is for: Newton's factorisations and the solves of its preconditioner. The inertia of
 // H is that of D (Sylvester): non_positive_pivots() counts the non-positive pivots of the
 // scalar L D L^T of each diagonal block, which is H's count of non-positive eigenvalues.
-// What it does not do: pivoting (a zero pivot fails the factorisation), or change the pattern
-// without analyze().
+// What it does not do: pivot between particles (only within a pivot block; a zero pivot fails
+// the factorisation), or change the pattern without analyze().
 #pragma once
 
 #include <Eigen/Core>
@@ -43,7 +43,9 @@ class BlockLdlt {
   // x = A^-1 b with the last factorisation (x may not alias b).
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const;
 
-  // Work, counted in scalar multiply-adds: of the factorisation, and of one solve.
+  // Work measures (multiply-adds, up to a constant factor): D^3 c^2 summed over the columns of
+  // L (c blocks below the diagonal), the scale of the scalar sum of squared column counts; and
+  // 2 D^2 block_nonzeros() + D^2 N for one solve.
   double factorisation_flops() const { return factor_flops_; }
   double solve_flops() const { return solve_flops_; }
   // Blocks of L below the diagonal.

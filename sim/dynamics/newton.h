@@ -8,9 +8,9 @@
 // and <F> the mean force (zero up to round-off: removed so the translations get no step), with
 // a factorisation by particle blocks (BlockLdlt: AMD ordering of the particles; the symbolic
 // analysis is kept while the set of touching pairs is unchanged), or PCG preconditioned with an
-// earlier factorisation (below). dx is capped so
-// that no particle moves more than max_step, then a backtracking line search on the energy accepts
-// the step (Armijo, or, where the energy change is below round-off, a lower largest force).
+// earlier factorisation (below). dx is capped so that no particle moves more than max_step, then
+// a backtracking line search on the energy accepts the step (Armijo, or, where the energy change is
+// below round-off, a lower largest force).
 //
 // NOTE: a factorisation is kept (NewtonWorkspace) and reused as the preconditioner of conjugate
 // gradients on the current H: between plastic events H changes little from step to step (and

@@ -71,8 +71,8 @@ TYPED_TEST(BlockLdltTest, SolvesWithTheHessianOfAJammedPacking) {
       const Eigen::VectorXd b = random_vector(hessian.lower().rows(), seed);
       EXPECT_LT(backward_error(factor, hessian.lower(), b), kBackwardErrorTol) << p_tilde;
     }
-    // Work figures: at least the blocks of H below the diagonal are in L (fill only adds).
-    EXPECT_GT(factor.block_nonzeros(), 0);
+    // Every touching pair's block of H is in L (fill only adds).
+    EXPECT_GE(factor.block_nonzeros(), static_cast<long long>(hessian.keys().size()));
     EXPECT_GT(factor.factorisation_flops(), factor.solve_flops());
   }
 }
