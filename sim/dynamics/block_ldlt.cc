@@ -249,25 +249,27 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
 template <int D>
 void BlockLdlt<D>::solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
   const int n = n_;
-  for (int k = 0; k < n; ++k) z_[k] = b.template segment<D>(D * old_of_[k]);
+  // Local pointers: z's stores may not alias the factor's arrays, which the members' loads
+  // would otherwise have to assume (and reload the arrays' addresses on every block).
+  BlockVector* const z = z_.data();
+  const int* const start = column_start_.data();
+  const int* const row = row_.data();
+  const Block* const value = value_.data();
+  for (int k = 0; k < n; ++k) z[k] = b.template segment<D>(D * old_of_[k]);
   // L z = P b.
   for (int i = 0; i < n; ++i) {
-    const BlockVector zi = z_[i];
-    for (int p = column_start_[i]; p < column_start_[i + 1]; ++p) {
-      z_[row_[p]].noalias() -= value_[p] * zi;
-    }
+    const BlockVector zi = z[i];
+    for (int p = start[i]; p < start[i + 1]; ++p) z[row[p]].noalias() -= value[p] * zi;
   }
-  for (int k = 0; k < n; ++k) pivot_[k].apply(z_[k]);
+  for (int k = 0; k < n; ++k) pivot_[k].apply(z[k]);
   // L^T z = D^-1 L^-1 P b.
   for (int i = n - 1; i >= 0; --i) {
-    BlockVector s = z_[i];
-    for (int p = column_start_[i]; p < column_start_[i + 1]; ++p) {
-      s.noalias() -= value_[p].transpose() * z_[row_[p]];
-    }
-    z_[i] = s;
+    BlockVector s = z[i];
+    for (int p = start[i]; p < start[i + 1]; ++p) s.noalias() -= value[p].transpose() * z[row[p]];
+    z[i] = s;
   }
   x.resize(D * n);
-  for (int k = 0; k < n; ++k) x.template segment<D>(D * old_of_[k]) = z_[k];
+  for (int k = 0; k < n; ++k) x.template segment<D>(D * old_of_[k]) = z[k];
 }
 
 template class BlockLdlt<2>;
