@@ -202,34 +202,41 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
   std::fill(flag_.begin(), flag_.end(), -1);
   std::fill(filled_.begin(), filled_.end(), 0);
   for (auto& y : y_) y.setZero();
+  // Local pointers, as in solve(): the stores into y and L may not alias the other arrays.
+  Block* const y = y_.data();
+  int* const row = row_.data();
+  Block* const value = value_.data();
+  int* const flag = flag_.data();
+  int* const pattern = pattern_.data();
+  const int* const parent = parent_.data();
   for (int k = 0; k < n; ++k) {
     // Row k of L: the pattern is the rows reachable from A(:, k) up the elimination tree.
     int top = n;
-    flag_[k] = k;
+    flag[k] = k;
     for (int p = upper_start_[k]; p < upper_start_[k + 1]; ++p) {
       int i = upper_row_[p];
-      y_[i] += upper_value_[p];  // A(i, k): rows of particle i, columns of k
+      y[i] += upper_value_[p];  // A(i, k): rows of particle i, columns of k
       int len = 0;
-      for (; flag_[i] != k; i = parent_[i]) {
-        pattern_[len++] = i;
-        flag_[i] = k;
+      for (; flag[i] != k; i = parent[i]) {
+        pattern[len++] = i;
+        flag[i] = k;
       }
-      while (len > 0) pattern_[--top] = pattern_[--len];
+      while (len > 0) pattern[--top] = pattern[--len];
     }
     Block dk = diagonal_in_[k];
     for (; top < n; ++top) {
-      const int i = pattern_[top];
-      const Block yi = y_[i];  // D_i L(k, i)^T
-      y_[i].setZero();
+      const int i = pattern[top];
+      const Block yi = y[i];  // D_i L(k, i)^T
+      y[i].setZero();
       const int begin = column_start_[i];
       const int end = begin + filled_[i];
-      for (int p = begin; p < end; ++p) y_[row_[p]].noalias() -= value_[p] * yi;
+      for (int p = begin; p < end; ++p) y[row[p]].noalias() -= value[p] * yi;
       Block di_yi = yi;  // D_i^-1 yi = L(k, i)^T
       pivot_[i].apply(di_yi);
       const Block lki = di_yi.transpose();
       dk.noalias() -= lki * yi;
-      row_[end] = k;
-      value_[end] = lki;
+      row[end] = k;
+      value[end] = lki;
       ++filled_[i];
     }
     const Eigen::LDLT<Block> ldlt(0.5 * (dk + dk.transpose()));
