@@ -202,7 +202,8 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
   std::fill(flag_.begin(), flag_.end(), -1);
   std::fill(filled_.begin(), filled_.end(), 0);
   for (auto& y : y_) y.setZero();
-  // Local pointers, as in solve(): the stores into y and L may not alias the other arrays.
+  // Through local pointers, as in solve(): a store through a member's array would make the
+  // compiler reload every array's address after it.
   Block* const y = y_.data();
   int* const row = row_.data();
   Block* const value = value_.data();
@@ -256,8 +257,8 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
 template <int D>
 void BlockLdlt<D>::solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
   const int n = n_;
-  // Local pointers: z's stores may not alias the factor's arrays, which the members' loads
-  // would otherwise have to assume (and reload the arrays' addresses on every block).
+  // Through local pointers: a store into z_ through the member would make the compiler reload
+  // the arrays' addresses for every block (the store might have changed them).
   BlockVector* const z = z_.data();
   const int* const start = column_start_.data();
   const int* const row = row_.data();
