@@ -209,7 +209,9 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
   Block* const value = value_.data();
   int* const flag = flag_.data();
   int* const pattern = pattern_.data();
+  int* const filled = filled_.data();
   const int* const parent = parent_.data();
+  const int* const start = column_start_.data();
   for (int k = 0; k < n; ++k) {
     // Row k of L: the pattern is the rows reachable from A(:, k) up the elimination tree.
     int top = n;
@@ -229,8 +231,8 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
       const int i = pattern[top];
       const Block yi = y[i];  // D_i L(k, i)^T
       y[i].setZero();
-      const int begin = column_start_[i];
-      const int end = begin + filled_[i];
+      const int begin = start[i];
+      const int end = begin + filled[i];
       for (int p = begin; p < end; ++p) y[row[p]].noalias() -= value[p] * yi;
       Block di_yi = yi;  // D_i^-1 yi = L(k, i)^T
       pivot_[i].apply(di_yi);
@@ -238,7 +240,7 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
       dk.noalias() -= lki * yi;
       row[end] = k;
       value[end] = lki;
-      ++filled_[i];
+      ++filled[i];
     }
     const Eigen::LDLT<Block> ldlt(0.5 * (dk + dk.transpose()));
     const BlockVector d = ldlt.vectorD();
