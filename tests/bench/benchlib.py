@@ -234,9 +234,11 @@ def parse_lammps_log(path, after="PREP done"):
     Returns a dict: minimizations, iterations, evaluations (as LAMMPS reports them), loop_wall
     and loop_cpu (sum of the 'Loop time' and of Loop time x '% CPU use'), section walls
     (Pair, Neigh, ...), neighbor_builds (during the minimizations, setups not included),
-    stop reasons (counts)."""
+    stop reasons (counts), and per_minimize_evaluations (the reported count of each `minimize`,
+    in order)."""
     stats = {"minimizations": 0, "iterations": 0, "evaluations": 0, "loop_wall": 0.0,
-             "loop_cpu": 0.0, "neighbor_builds": 0, "stops": {}, "version": None}
+             "loop_cpu": 0.0, "neighbor_builds": 0, "stops": {}, "version": None,
+             "per_minimize_evaluations": []}
     stats.update({s: 0.0 for s in _SECTIONS})
     started = after is None
     loop = None
@@ -261,6 +263,7 @@ def parse_lammps_log(path, after="PREP done"):
                 a, b = line.split("=")[1].split()
                 stats["iterations"] += int(a)
                 stats["evaluations"] += int(b)
+                stats["per_minimize_evaluations"].append(int(b))
             elif line.startswith("Neighbor list builds"):
                 stats["neighbor_builds"] += int(line.split("=")[1])
             else:

@@ -190,7 +190,8 @@ def measure_case(r, d, n, p, steps, repeats):  # noqa: C901
                  "neighbor_builds": (lg["neighbor_builds"] + lg["minimizations"]) / steps,
                  "rescales": rs[0]["steps"]["nrescale_cumulative"][-1],
                  "retries": rs[0]["steps"]["nretry_cumulative"][-1],
-                 "stops": lg["stops"], "version": lg["version"]}
+                 "stops": lg["stops"], "version": lg["version"],
+                 "step_evals": lammps_step_evals(lg, rs[0]["steps"], steps)}
             # wall-time breakdown over all repeats, as fractions of the strain-step loop
             loop = sum(x["loop_wall"] for x in rs)
             v["breakdown"] = {s: sum(x["log"][s] for x in rs) / loop
@@ -205,7 +206,8 @@ def measure_case(r, d, n, p, steps, repeats):  # noqa: C901
                  "evals": float(s["force_evaluations"][1:].mean()),
                  "evals_reported": float(s["force_evaluations"][1:].mean()),
                  "iterations": float(s["relax_iterations"][1:].mean()),
-                 "max_force": float(s["max_force"][1:].max())}
+                 "max_force": float(s["max_force"][1:].max()),
+                 "step_evals": [float(e) for e in s["force_evaluations"][1:]]}
             # every repeat must give the same numbers (yieldscale is deterministic)
             for x in rs[1:]:
                 if not (x["series"]["stress_ratio"] == s["stress_ratio"]).all():
@@ -218,6 +220,38 @@ def measure_case(r, d, n, p, steps, repeats):  # noqa: C901
     out["mu_checks"] = mu_checks(out["variants"])
     out["mu_tight"] = tight
     return out
+
+
+def lammps_step_evals(log, table, steps):
+    """Force evaluations of each strain step of a LAMMPS run, with the 2 per `minimize` it does
+    not report: a step's minimizations are its first one, one per pressure rescale and one per
+    CG restart (the steps table's cumulative counts), in the log's order."""
+    per_min = log["per_minimize_evaluations"]
+    resc, retry = table["nrescale_cumulative"], table["nretry_cumulative"]
+    out, k = [], 0
+    for i in range(1, steps + 1):
+        m = 1 + int(round(resc[i] - resc[i - 1])) + int(round(retry[i] - retry[i - 1]))
+        out.append(float(sum(e + 2 for e in per_min[k:k + m])))
+        k += m
+    if k != len(per_min):
+        raise bl.BenchError(f"LAMMPS log: {len(per_min)} minimizations, the steps table "
+                            f"accounts for {k}")
+    return out
+
+
+def event_split(v):
+    """A run's strain steps split by whether its stress ratio fell (a plastic event) or not,
+    with the force evaluations of each kind."""
+    import numpy as np
+    mu = np.asarray(v["mu"], dtype=float)
+    ev = np.asarray(v["step_evals"], dtype=float)
+    drop = mu[1:] < mu[:-1]
+    rise = ~drop
+    return {"steps": int(len(ev)), "drops": int(drop.sum()),
+            "median_rise": float(np.median(ev[rise])) if rise.any() else float("nan"),
+            "mean_rise": float(ev[rise].mean()) if rise.any() else float("nan"),
+            "mean_drop": float(ev[drop].mean()) if drop.any() else float("nan"),
+            "share_drop": float(ev[drop].sum() / ev.sum()) if ev.sum() > 0 else float("nan")}
 
 
 MU_PAIRS = [("ys", "lmp_cg"), ("ys", "lmp_fire"), ("lmp_cg", "lmp_fire"), ("ys", "ys_nopred"),
@@ -438,6 +472,26 @@ def write_report(path, results, micro, ys_kernel, meta):
             vals = c["variants"][key]["cpu_ms_all"]
             parts.append(label + " " + ", ".join(bl.fmt(x) for x in vals))
         w(f"- {case_name(c['d'], c['N'], c['p'])}: " + "; ".join(parts))
+    w("")
+    w("## Steps with and without a plastic event")
+    w("")
+    w("Force evaluations per strain step (LAMMPS's with the 2 per `minimize` it does not "
+      "report), each run's steps split by its own stress ratio: 'rise' where mu_k >= mu_{k-1} "
+      "(loading between events, where the response is nearly linear), 'drop' where mu fell (a "
+      "plastic event). After the first event the programs' paths part, so each is split by its "
+      "own curve. 'share' is the fraction of the run's evaluations made in the drop steps.")
+    w("")
+    w("| case | program | drops / steps | median evals, rise | mean evals, rise | "
+      "mean evals, drop | share in drops |")
+    w("|---|---|---|---|---|---|---|")
+    for c in results:
+        for key in ("lmp_cg", "lmp_fire", "ys", "ys_newton"):
+            if "step_evals" not in c["variants"][key]:
+                continue  # raw numbers of a run from before the split was recorded
+            e = event_split(c["variants"][key])
+            w(f"| {case_name(c['d'], c['N'], c['p'])} | {dict(VARIANTS)[key]} | "
+              f"{e['drops']} / {e['steps']} | {e['median_rise']:.0f} | {e['mean_rise']:.0f} | "
+              f"{e['mean_drop']:.0f} | {100 * e['share_drop']:.0f}% |")
     w("")
     w("## mu(gamma) before the first plastic event")
     w("")
@@ -730,11 +784,28 @@ def explanation(results, micro, ys_kernel):
         "Hessian is not positive definite and Newton hands over to FIRE, whose iterations "
         "through the events are most of the cost (and in 3D each event also costs "
         "refactorisations); in 3D the factor fills in (about 240k non-zeros for 1536 unknowns, "
-        "10x the Hessian's: sim_bench BM_NewtonAlgebra), so one factorisation costs as much as "
-        "about 1500 force evaluations and each PCG iteration about 10. Between events the "
+        "10x the Hessian's: sim_bench BM_NewtonAlgebra), so one factorisation by particle blocks "
+        "costs as much as 300-500 force evaluations and each PCG iteration about 10. Between "
+        "events the "
         "kept factorisation, corrected for the contacts made and broken since (docs/physics.md), "
         "saves most refactorisations, which is what puts Newton ahead of FIRE in 3D at "
         "p~ = 0.05; each PCG iteration still costs as much as several of FIRE's evaluations.")
+    split = [(c, event_split(c["variants"]["ys_newton"]), event_split(c["variants"]["lmp_fire"]))
+             for c in results if "step_evals" in c["variants"]["ys_newton"]]
+    if split:
+        L.append("")
+        L.append(
+            "Split by stress drops ('Steps with and without a plastic event'): on the steps "
+            "where mu rose, the median evaluations per step, Newton against LAMMPS FIRE, were "
+            + "; ".join(f"{case_name(c['d'], c['N'], c['p'])} {e['median_rise']:.0f} vs "
+                        f"{f['median_rise']:.0f}" for c, e, f in split)
+            + ": between events Newton is at the floor of a handful of evaluations per step. "
+            "The steps where mu fell made "
+            + ", ".join(f"{100 * e['share_drop']:.0f}%" for _, e, _ in split)
+            + " of Newton's evaluations (same order), and the rising steps' means exceed "
+            "their medians where a step crossed an instability without a net drop of mu. "
+            "Through an instability Newton hands over to FIRE, which then needs about as many "
+            "evaluations as LAMMPS's FIRE: there the ratio is about the cost of an evaluation.")
     L.append("")
     same_p, diff_p, ratios = [], [], []
     for c in results:
