@@ -37,6 +37,7 @@ CASES = [  # (dimension, N, p~, strain steps): fewer steps for the two slow case
     (2, 1024, 0.05, 100), (2, 1024, 1e-3, 50),
     (3, 512, 0.05, 100), (3, 512, 1e-3, 50),
 ]
+FLOOR_EVALS = 20     # median evaluations per rising step read as 'a handful' in the text
 TIGHT_PTOL = 1e-6    # pressure band of the extra mu check (both programs)
 TIGHT_MAX_STEPS = 20
 
@@ -794,18 +795,28 @@ def explanation(results, micro, ys_kernel):
              for c in results if "step_evals" in c["variants"]["ys_newton"]]
     if split:
         L.append("")
-        L.append(
-            "Split by stress drops ('Steps with and without a plastic event'): on the steps "
-            "where mu rose, the median evaluations per step, Newton against LAMMPS FIRE, were "
-            + "; ".join(f"{case_name(c['d'], c['N'], c['p'])} {e['median_rise']:.0f} vs "
-                        f"{f['median_rise']:.0f}" for c, e, f in split)
-            + ": between events Newton is at the floor of a handful of evaluations per step. "
-            "The steps where mu fell made "
-            + ", ".join(f"{100 * e['share_drop']:.0f}%" for _, e, _ in split)
-            + " of Newton's evaluations (same order), and the rising steps' means exceed "
-            "their medians where a step crossed an instability without a net drop of mu. "
-            "Through an instability Newton hands over to FIRE, which then needs about as many "
-            "evaluations as LAMMPS's FIRE: there the ratio is about the cost of an evaluation.")
+        floor = [case_name(c["d"], c["N"], c["p"]) for c, e, _ in split
+                 if e["median_rise"] <= FLOOR_EVALS]
+        above = [case_name(c["d"], c["N"], c["p"]) for c, e, _ in split
+                 if e["median_rise"] > FLOOR_EVALS]
+        text = ("Split by stress drops ('Steps with and without a plastic event'): on the steps "
+                "where mu rose, the median evaluations per step, Newton against LAMMPS FIRE, "
+                "were "
+                + "; ".join(f"{case_name(c['d'], c['N'], c['p'])} {e['median_rise']:.0f} vs "
+                            f"{f['median_rise']:.0f}" for c, e, f in split) + ". ")
+        if floor:
+            text += (f"Where that median is at most {FLOOR_EVALS} ({', '.join(floor)}), Newton "
+                     "is at the floor of a handful of evaluations per step between events. ")
+        if above:
+            text += (f"In {', '.join(above)} even the median rising step crossed an "
+                     "instability (a rearrangement without a net drop of mu, or one set off by a "
+                     "pressure rescale), so most steps there are relaxed through FIRE. ")
+        text += ("The steps where mu fell made "
+                 + ", ".join(f"{100 * e['share_drop']:.0f}%" for _, e, _ in split)
+                 + " of Newton's evaluations (same order). Through an instability Newton hands "
+                 "over to FIRE, which then needs about as many evaluations as LAMMPS's FIRE: "
+                 "there the ratio is about the cost of an evaluation.")
+        L.append(text)
     L.append("")
     same_p, diff_p, ratios = [], [], []
     for c in results:
