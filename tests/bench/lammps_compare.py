@@ -37,6 +37,7 @@ CASES = [  # (dimension, N, p~, strain steps): fewer steps for the two slow case
     (2, 1024, 0.05, 100), (2, 1024, 1e-3, 50),
     (3, 512, 0.05, 100), (3, 512, 1e-3, 50),
 ]
+SPLIT_VARIANTS = ("lmp_cg", "lmp_fire", "ys", "ys_newton")
 FLOOR_EVALS = 20     # median evaluations per rising step read as 'a handful' in the text
 TIGHT_PTOL = 1e-6    # pressure band of the extra mu check (both programs)
 TIGHT_MAX_STEPS = 20
@@ -397,6 +398,27 @@ def summary(results):
     return "\n".join(L)
 
 
+def write_split(w, results):
+    w("## Steps with and without a plastic event")
+    w("")
+    w("Force evaluations per strain step (LAMMPS's with the 2 per `minimize` it does not "
+      "report), each run's steps split by its own stress ratio: 'rise' where mu_k >= mu_{k-1} "
+      "(loading between events, where the response is nearly linear), 'drop' where mu fell (a "
+      "plastic event). After the first event the programs' paths part, so each is split by its "
+      "own curve. 'share' is the fraction of the run's evaluations made in the drop steps.")
+    w("")
+    w("| case | program | drops / steps | median evals, rise | mean evals, rise | "
+      "mean evals, drop | share in drops |")
+    w("|---|---|---|---|---|---|---|")
+    for c in results:
+        for key in SPLIT_VARIANTS:
+            e = event_split(c["variants"][key])
+            w(f"| {case_name(c['d'], c['N'], c['p'])} | {dict(VARIANTS)[key]} | "
+              f"{e['drops']} / {e['steps']} | {e['median_rise']:.0f} | {e['mean_rise']:.0f} | "
+              f"{e['mean_drop']:.0f} | {100 * e['share_drop']:.0f}% |")
+    w("")
+
+
 def write_report(path, results, micro, ys_kernel, meta):
     L = []
     w = L.append
@@ -474,26 +496,9 @@ def write_report(path, results, micro, ys_kernel, meta):
             parts.append(label + " " + ", ".join(bl.fmt(x) for x in vals))
         w(f"- {case_name(c['d'], c['N'], c['p'])}: " + "; ".join(parts))
     w("")
-    w("## Steps with and without a plastic event")
-    w("")
-    w("Force evaluations per strain step (LAMMPS's with the 2 per `minimize` it does not "
-      "report), each run's steps split by its own stress ratio: 'rise' where mu_k >= mu_{k-1} "
-      "(loading between events, where the response is nearly linear), 'drop' where mu fell (a "
-      "plastic event). After the first event the programs' paths part, so each is split by its "
-      "own curve. 'share' is the fraction of the run's evaluations made in the drop steps.")
-    w("")
-    w("| case | program | drops / steps | median evals, rise | mean evals, rise | "
-      "mean evals, drop | share in drops |")
-    w("|---|---|---|---|---|---|---|")
-    for c in results:
-        for key in ("lmp_cg", "lmp_fire", "ys", "ys_newton"):
-            if "step_evals" not in c["variants"][key]:
-                continue  # raw numbers of a run from before the split was recorded
-            e = event_split(c["variants"][key])
-            w(f"| {case_name(c['d'], c['N'], c['p'])} | {dict(VARIANTS)[key]} | "
-              f"{e['drops']} / {e['steps']} | {e['median_rise']:.0f} | {e['mean_rise']:.0f} | "
-              f"{e['mean_drop']:.0f} | {100 * e['share_drop']:.0f}% |")
-    w("")
+    # Raw numbers of a run from before the per-step counts were recorded have no split.
+    if all("step_evals" in c["variants"][k] for c in results for k in SPLIT_VARIANTS):
+        write_split(w, results)
     w("## mu(gamma) before the first plastic event")
     w("")
     w("max |d mu| over steps 0 to k-1, k the first drop of mu (the first step with "
@@ -792,7 +797,8 @@ def explanation(results, micro, ys_kernel):
         "saves most refactorisations, which is what puts Newton ahead of FIRE in 3D at "
         "p~ = 0.05; each PCG iteration still costs as much as several of FIRE's evaluations.")
     split = [(c, event_split(c["variants"]["ys_newton"]), event_split(c["variants"]["lmp_fire"]))
-             for c in results if "step_evals" in c["variants"]["ys_newton"]]
+             for c in results if "step_evals" in c["variants"]["ys_newton"]
+             and "step_evals" in c["variants"]["lmp_fire"]]
     if split:
         L.append("")
         floor = [case_name(c["d"], c["N"], c["p"]) for c, e, _ in split
