@@ -241,6 +241,12 @@ def lammps_step_evals(log, table, steps):
     return out
 
 
+def has_split(c):
+    """Whether a case has the per-step counts of every split variant (runs from before they
+    were recorded do not)."""
+    return all("step_evals" in c["variants"][k] for k in SPLIT_VARIANTS)
+
+
 def event_split(v):
     """A run's strain steps split by whether its stress ratio fell (a plastic event) or not,
     with the force evaluations of each kind."""
@@ -497,7 +503,7 @@ def write_report(path, results, micro, ys_kernel, meta):
         w(f"- {case_name(c['d'], c['N'], c['p'])}: " + "; ".join(parts))
     w("")
     # Raw numbers of a run from before the per-step counts were recorded have no split.
-    if all("step_evals" in c["variants"][k] for c in results for k in SPLIT_VARIANTS):
+    if all(has_split(c) for c in results):
         write_split(w, results)
     w("## mu(gamma) before the first plastic event")
     w("")
@@ -797,8 +803,7 @@ def explanation(results, micro, ys_kernel):
         "saves most refactorisations, which is what puts Newton ahead of FIRE in 3D at "
         "p~ = 0.05; each PCG iteration still costs as much as several of FIRE's evaluations.")
     split = [(c, event_split(c["variants"]["ys_newton"]), event_split(c["variants"]["lmp_fire"]))
-             for c in results if "step_evals" in c["variants"]["ys_newton"]
-             and "step_evals" in c["variants"]["lmp_fire"]]
+             for c in results if has_split(c)]
     if split:
         L.append("")
         floor = [case_name(c["d"], c["N"], c["p"]) for c, e, _ in split
