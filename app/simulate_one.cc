@@ -93,13 +93,14 @@ SimulateOutcome simulate_one(const sim::io::SceneSpec& spec, const fs::path& pat
                                                    .c_str());
   std::string text = buf;
   if (spec.relax.method == sim::io::RelaxMethod::kNewton) {
-    // What Newton's linear algebra did: a run that keeps falling back to FIRE, or refactorises
+    // What Newton's linear algebra did: a run that keeps falling back, or refactorises
     // at most steps, is better off with FIRE.
     text += "; newton: " + std::to_string(summary.newton_steps) + " steps, " +
             std::to_string(summary.factorizations) + " factorisations, " +
             std::to_string(summary.pcg_iterations) + " PCG iterations, " +
             std::to_string(summary.correction_columns) + " correction columns, " +
-            std::to_string(summary.fire_fallbacks) + " FIRE fallbacks";
+            std::to_string(summary.fallbacks) + " fallbacks (" +
+            std::to_string(summary.lbfgs_fallbacks) + " through L-BFGS)";
   }
   line.finish(text);
   SimulateOutcome out;

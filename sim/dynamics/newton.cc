@@ -449,7 +449,23 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
     const double tol = attempt < params.max_fallbacks
                            ? std::max(force_tol, params.fallback_reduction * fmax)
                            : force_tol;
-    if (!fire(tol, ("fell back to FIRE (" + phase.why + ")").c_str())) {
+    if (params.lbfgs_fallbacks && attempt < params.max_fallbacks) {
+      const RelaxResult r =
+          lbfgs_relax(system, params.lbfgs, tol, max_iterations - iterations, ws.lbfgs);
+      iterations += r.iterations;
+      fmax = r.max_force;
+      ++ws.lbfgs_relaxations;
+      ws.lbfgs_iterations += r.iterations;
+      const std::string label = "fell back to L-BFGS (" + phase.why + ")";
+      if (r.converged) {
+        add(label + ": to " + short_number(tol) + " in " + std::to_string(r.iterations) +
+            " iterations");
+      } else {
+        ++ws.lbfgs_failures;
+        add(label + ": stopped after " + std::to_string(r.iterations) + " iterations: " + r.reason);
+        if (!fire(tol, "then FIRE")) return finish(false, "not converged");
+      }
+    } else if (!fire(tol, ("fell back to FIRE (" + phase.why + ")").c_str())) {
       return finish(false, "not converged");
     }
     if (fmax < force_tol) return finish(true, "converged");

@@ -31,22 +31,24 @@
 // its largest (for a single contact the normal stiffness; the much smaller stress term is left
 // to PCG). Each new column costs one solve; beyond max_corrections columns H is refactorised. If
 // the corrected matrix is not positive definite, H most likely is not either (an instability):
-// FIRE takes over without the factorisation that would confirm it.
+// the fallback (below) takes over without the factorisation that would confirm it.
 //
-// Fallback to FIRE (fire_relax from the current state) when Newton does not apply:
+// Fallback to L-BFGS or FIRE (lbfgs_relax, fire_relax from the current state) when Newton does
+// not apply:
 // - the largest force is at least newton_below (far from equilibrium: preparation from a random
 //   placement, or the start of a large step); FIRE runs until it is below, then Newton;
 // - H + lambda I is not positive definite (an unstable contact network: a plastic event, or a
 //   state far from a minimum) even with a Levenberg-Marquardt shift up to damping_max, or after
 //   max_damped_steps shifted steps (none by default), or PCG meets negative curvature; the
 //   factorisation fails, the step is not a descent direction, the line search fails, or
-//   max_stalls steps reduce the largest force by less than stall_ratio. FIRE then reduces the
-//   largest force by fallback_reduction and Newton resumes; after max_fallbacks such rounds FIRE
-//   relaxes to force_tol.
+//   max_stalls steps reduce the largest force by less than stall_ratio. L-BFGS (FIRE where it
+//   stops; FIRE alone without lbfgs_fallbacks) then reduces the largest force by
+//   fallback_reduction and Newton resumes; after max_fallbacks such rounds FIRE relaxes to
+//   force_tol.
 //
 // Converged when the largest net force is below force_tol (absolute, K D_s). Every force and
 // energy evaluation is counted in system.force_evaluations; iterations are Newton steps plus
-// FIRE iterations; the reason says which phases ran and why they ended.
+// L-BFGS and FIRE iterations; the reason says which phases ran and why they ended.
 #pragma once
 
 #include <limits>
@@ -55,6 +57,7 @@
 #include "sim/dynamics/block_ldlt.h"
 #include "sim/dynamics/contact_hessian.h"
 #include "sim/dynamics/fire.h"
+#include "sim/dynamics/lbfgs.h"
 #include "sim/dynamics/low_rank_update.h"
 #include "sim/dynamics/relax_result.h"
 #include "sim/dynamics/system.h"
@@ -75,6 +78,14 @@ struct NewtonParams {
   // 142 factorisations in 50 strain steps against 223).
   double fallback_reduction = 1e-4;
   int max_fallbacks = 4;
+  // The fallbacks before the last one cross the instability with L-BFGS (lbfgs_relax; FIRE
+  // from where it stops if it fails) instead of FIRE. The last one, and the relaxation far from
+  // equilibrium (newton_below), stay FIRE's.
+  // NOTE: at the matched tolerance of the LAMMPS comparison (60 strain steps at p~ = 1e-3, three
+  // packings of 2D N = 1024 and three of 3D N = 512) 0.61x the force evaluations of FIRE
+  // fallbacks and 0.88x the CPU time (per packing 0.79-1.02x; docs/benchmarks.md).
+  bool lbfgs_fallbacks = true;
+  LbfgsParams lbfgs;
   // With a factorisation of an earlier H (an earlier step, or an earlier strain step), the step
   // solves the current (H + lambda I) dx = F - <F> by conjugate gradients preconditioned with
   // it, to a residual below pcg_tolerance |F - <F>| (or 0.1 force_tol, whichever is larger), in
@@ -130,6 +141,9 @@ struct NewtonWorkspace {
   long long analyses = 0;
   long long newton_steps = 0;
   long long fallbacks = 0;
+  long long lbfgs_relaxations = 0;  // fallbacks crossed by L-BFGS
+  long long lbfgs_iterations = 0;
+  long long lbfgs_failures = 0;      // of them, those FIRE finished
   long long pcg_solves = 0;          // steps solved by preconditioned conjugate gradients
   long long pcg_iterations = 0;      // their iterations (one preconditioner solve each)
   long long pcg_failures = 0;        // PCG solves that gave up (then H was refactorised)
@@ -158,6 +172,7 @@ struct NewtonWorkspace {
   }
   std::vector<Vec<D>> start_position;
   std::vector<Vec<D>> start_force;
+  LbfgsWorkspace lbfgs;
 };
 
 // Relaxes at fixed box to the largest force below force_tol (absolute), in at most

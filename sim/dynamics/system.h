@@ -43,6 +43,13 @@ struct System {
     return max_force();
   }
 
+  // Forces and energy; returns the energy.
+  double evaluate_energy() {
+    const double energy = compute_forces_energy<D>(config, list, contact, force);
+    ++force_evaluations;
+    return energy;
+  }
+
   // Forces plus energy, virial and the pressure-control sums.
   PairSums<D> evaluate_sums() {
     PairSums<D> sums;

@@ -59,4 +59,24 @@ void compute_forces(const Configuration<D>& c, const NeighborList<D>& list,
   }
 }
 
+// Sets force[i] to the net contact force on i and returns the energy: what a line search needs,
+// without the virial and the pressure-control sums.
+template <int D>
+double compute_forces_energy(const Configuration<D>& c, const NeighborList<D>& list,
+                             const HarmonicContact& contact, std::vector<Vec<D>>& force) {
+  force.assign(c.position.size(), Vec<D>::Zero());
+  Vec<D>* f = force.data();
+  double energy = 0.0;
+  for_each_touching_pair(
+      c, list, [&](std::uint32_t i, std::uint32_t j, const Vec<D>& d, double r2, double sigma) {
+        const double r = std::sqrt(r2);
+        const PairTerm t = contact(r, sigma);
+        const Vec<D> fij = t.force_over_r * d;
+        f[i] += fij;
+        f[j] -= fij;
+        energy += t.energy;
+      });
+  return energy;
+}
+
 }  // namespace sim

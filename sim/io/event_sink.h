@@ -37,7 +37,8 @@ struct RunSummary {
   long long factorizations = 0;
   long long pcg_iterations = 0;
   long long correction_columns = 0;  // columns of the kept factorisation's low-rank correction
-  long long fire_fallbacks = 0;
+  long long fallbacks = 0;           // Newton phases that ended in a fallback
+  long long lbfgs_fallbacks = 0;     // of them, crossed by L-BFGS
 };
 
 class EventSink {

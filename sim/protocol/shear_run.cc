@@ -291,7 +291,8 @@ io::RunSummary run_scene(const io::SceneSpec& spec, std::uint64_t seed, io::Even
     summary.factorizations = newton_workspace.factorizations;
     summary.pcg_iterations = newton_workspace.pcg_iterations;
     summary.correction_columns = newton_workspace.correction_columns;
-    summary.fire_fallbacks = newton_workspace.fallbacks;
+    summary.fallbacks = newton_workspace.fallbacks;
+    summary.lbfgs_fallbacks = newton_workspace.lbfgs_relaxations;
   };
   std::int64_t last_checkpoint = start_step;
   long long iterations_since_report = 0;

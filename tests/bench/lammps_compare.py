@@ -785,7 +785,8 @@ def explanation(results, micro, ys_kernel):
                     f"{c['variants']['ys_newton']['evals']:.0f} vs "
                     f"{c['variants']['lmp_fire']['evals']:.0f}" for c in results)
         + ". Between plastic events the response is nearly linear, so one or two Newton steps "
-        "from the predictor converge (the counts include the FIRE iterations through events). "
+        "from the predictor converge (the counts include the iterations through events: "
+        "L-BFGS's, and FIRE's where L-BFGS stops or after the last hand-over). "
         f"Its cost is then the linear algebra (the LDL^T factorisation of the contact Hessian, "
         f"kept across strain steps as the preconditioner of conjugate gradients, "
         f"docs/physics.md), not the evaluations. It is the faster of yieldscale's two methods "
@@ -793,7 +794,7 @@ def explanation(results, micro, ys_kernel):
         + (f", and the slower in {', '.join(newton_slower)}" if newton_slower else "") + ". "
         "Where it falls short of the goal: at p~ = 1e-3 most strain steps of the larger systems "
         "cross a plastic event (the first drop of mu comes within a few steps), where the "
-        "Hessian is not positive definite and Newton hands over to FIRE, whose iterations "
+        "Hessian is not positive definite and Newton hands over to L-BFGS, whose iterations "
         "through the events are most of the cost (and in 3D each event also costs "
         "refactorisations); in 3D the factor fills in (about 240k non-zeros for 1536 unknowns, "
         "10x the Hessian's: sim_bench BM_NewtonAlgebra), so one factorisation by particle blocks "
@@ -821,12 +822,13 @@ def explanation(results, micro, ys_kernel):
         if above:
             text += (f"In {', '.join(above)} even the median rising step crossed an "
                      "instability (a rearrangement without a net drop of mu, or one set off by a "
-                     "pressure rescale), so most steps there are relaxed through FIRE. ")
+                     "pressure rescale), so most steps there are relaxed through L-BFGS. ")
         text += ("The steps where mu fell made "
                  + ", ".join(f"{100 * e['share_drop']:.0f}%" for _, e, _ in split)
                  + " of Newton's evaluations (same order). Through an instability Newton hands "
-                 "over to FIRE, which then needs about as many evaluations as LAMMPS's FIRE: "
-                 "there the ratio is about the cost of an evaluation.")
+                 "over to L-BFGS, which needs about 0.6 of FIRE's evaluations there but costs "
+                 "more per iteration (docs/benchmarks.md): there the ratio is set by the cost of "
+                 "an evaluation and the iterations an event takes, not by the floor.")
         L.append(text)
     L.append("")
     same_p, diff_p, ratios = [], [], []

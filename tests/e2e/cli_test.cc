@@ -281,13 +281,14 @@ TEST_F(Cli, NewtonReportsItsLinearAlgebra) {
   ASSERT_EQ(newton.exit_code, 0) << newton.out;
   const std::regex re(
       "newton: ([0-9]+) steps, ([0-9]+) factorisations, ([0-9]+) PCG iterations, ([0-9]+) "
-      "correction columns, ([0-9]+) FIRE fallbacks");
+      "correction columns, ([0-9]+) fallbacks \\(([0-9]+) through L-BFGS\\)");
   std::smatch m;
   ASSERT_TRUE(std::regex_search(newton.out, m, re)) << newton.out;
   // 20 strain steps: at least one Newton step each, and a first factorisation (nothing is kept
   // from the preparation).
   EXPECT_GE(std::stoll(m[1]), 20);
   EXPECT_GE(std::stoll(m[2]), 1);
+  EXPECT_LE(std::stoll(m[6]), std::stoll(m[5])) << "L-BFGS serves some of the fallbacks";
   const Result fire =
       run("simulate --scene " + s + " --out " + (dir_ / "f").string() + " --set gamma_max=0.02");
   ASSERT_EQ(fire.exit_code, 0) << fire.out;

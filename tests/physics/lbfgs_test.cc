@@ -1,0 +1,187 @@
+// L-BFGS relaxation (Newton's way through plastic events): the two-loop recursion against the
+// dense BFGS update, the minimum FIRE finds, a relaxation from deep overlaps where the Hessian is
+// indefinite, the energy-only force kernel, and Newton using it for its fallbacks.
+#include "sim/dynamics/lbfgs.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Core>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "sim/dynamics/fire.h"
+#include "sim/dynamics/newton.h"
+#include "sim/dynamics/system.h"
+#include "sim/protocol/prepare.h"
+#include "tests/support/dims.h"
+#include "tests/support/packings.h"
+
+namespace sim {
+namespace {
+
+constexpr double kPTilde = 0.05;
+constexpr int kN = 32;
+// Absolute force tolerance of the same-minimum comparison: far below p~ = 0.05, and far enough
+// above round-off (|F| ~ 1e-16 per contact) that the line search, which accepts a step where
+// the energy change is below round-off only if the largest force falls, still gets there.
+constexpr double kTightForceTol = 1e-11;
+// Energies of two states with forces below kTightForceTol in one basin differ by
+// ~ N f_tol^2 / lambda_min ~ 1e-16 (lambda_min >~ 1e-4 K at N = 32, p~ = 0.05) plus round-off.
+constexpr double kSameEnergyTol = 1e-10;
+
+template <typename T>
+class Lbfgs : public ::testing::Test {};
+TYPED_TEST_SUITE(Lbfgs, Dims);
+
+using testing::system_of;
+
+// A jammed packing with every coordinate moved by up to 1e-3 D_s: the basin of the packing.
+template <int D>
+Configuration<D> perturbed(std::uint64_t seed) {
+  Configuration<D> start = testing::jammed<D>(kN, kPTilde, seed);
+  std::mt19937_64 rng(seed + 1);
+  for (auto& x : start.position) {
+    for (int a = 0; a < D; ++a) x[a] += 1e-3 * (2.0 * unit_random(rng) - 1.0);
+  }
+  return start;
+}
+
+template <int D>
+Configuration<D> deep_overlaps() {
+  return random_placement<D>(kN, 1.4, D == 2 ? 0.9 : 0.7, 5);
+}
+
+TYPED_TEST(Lbfgs, EnergyKernelMatchesTheFullOne) {
+  constexpr int D = TypeParam::value;
+  System<D> s = system_of(deep_overlaps<D>());
+  const double energy = s.evaluate_energy();
+  const auto forces = s.force;
+  const PairSums<D> sums = s.evaluate_sums();
+  // The same pairs in the same order and the same operations: bit for bit.
+  EXPECT_EQ(energy, sums.energy);
+  EXPECT_GT(energy, 0.0);
+  for (std::size_t i = 0; i < forces.size(); ++i) EXPECT_EQ(forces[i], s.force[i]) << i;
+  EXPECT_EQ(s.force_evaluations, 2);
+}
+
+TYPED_TEST(Lbfgs, FindsTheMinimumFireFinds) {
+  constexpr int D = TypeParam::value;
+  const Configuration<D> start = perturbed<D>(9);
+  System<D> by_fire = system_of(start);
+  System<D> by_lbfgs = system_of(start);
+  const RelaxResult rf = fire_relax(by_fire, FireParams{}, kTightForceTol, 1000000);
+  LbfgsWorkspace ws;
+  const RelaxResult rl = lbfgs_relax(by_lbfgs, LbfgsParams{}, kTightForceTol, 1000000, ws);
+  ASSERT_TRUE(rf.converged) << rf.reason;
+  ASSERT_TRUE(rl.converged) << rl.reason;
+  EXPECT_LT(rl.max_force, kTightForceTol);
+  // The reported largest force is that of the final positions, and every evaluation is counted.
+  EXPECT_EQ(by_lbfgs.evaluate_forces(), rl.max_force);
+  EXPECT_EQ(rl.force_evaluations, by_lbfgs.force_evaluations - 1);
+  const double e_fire = by_fire.evaluate_sums().energy;
+  const double e_lbfgs = by_lbfgs.evaluate_sums().energy;
+  EXPECT_NEAR(e_lbfgs, e_fire, kSameEnergyTol * e_fire);
+  this->RecordProperty("lbfgs_evaluations", std::to_string(rl.force_evaluations));
+  this->RecordProperty("fire_evaluations", std::to_string(rf.force_evaluations));
+}
+
+TEST(LbfgsDirection, IsTheBfgsInverseHessianTimesTheGradient) {
+  // The two-loop recursion against the BFGS update written out as dense matrices,
+  //   H <- (I - rho s y^T) H (I - rho y s^T) + rho s s^T  from H = gamma I, oldest pair first,
+  // with the pairs in a ring that has wrapped (the newest in column 1 of 4, the oldest in 3).
+  constexpr std::size_t kDofs = 7;
+  constexpr int kSlots = 4;
+  constexpr int kStored = 3;
+  constexpr int kNewest = 1;
+  constexpr double kGamma = 0.37;
+  std::mt19937_64 rng(3);
+  auto uniform = [&]() { return 2.0 * unit_random(rng) - 1.0; };
+  std::vector<double> s(kDofs * kSlots), y(kDofs * kSlots), rho(kSlots), a(kSlots);
+  for (int j = 0; j < kSlots; ++j) {
+    // y = A s for a positive-definite A (so s.y > 0), perturbed.
+    Eigen::VectorXd sj(kDofs);
+    for (auto& v : sj) v = uniform();
+    Eigen::VectorXd yj = 2.0 * sj;
+    for (auto& v : yj) v += 0.3 * uniform();
+    for (std::size_t k = 0; k < kDofs; ++k) {
+      s[j * kDofs + k] = sj[k];
+      y[j * kDofs + k] = yj[k];
+    }
+    rho[j] = 1.0 / sj.dot(yj);
+    ASSERT_GT(sj.dot(yj), 0.0);
+  }
+  std::vector<double> g(kDofs), d(kDofs);
+  for (auto& v : g) v = uniform();
+  lbfgs_direction(s.data(), y.data(), rho.data(), a.data(), kSlots, kStored, kNewest, kGamma,
+                  g.data(), d.data(), kDofs);
+
+  Eigen::MatrixXd h = kGamma * Eigen::MatrixXd::Identity(kDofs, kDofs);
+  const Eigen::MatrixXd identity = Eigen::MatrixXd::Identity(kDofs, kDofs);
+  for (int c = kStored - 1; c >= 0; --c) {  // oldest (newest - 2, cyclically) to newest
+    const int j = (kNewest - c + kSlots) % kSlots;
+    const Eigen::Map<const Eigen::VectorXd> sj(s.data() + j * kDofs, kDofs);
+    const Eigen::Map<const Eigen::VectorXd> yj(y.data() + j * kDofs, kDofs);
+    const Eigen::MatrixXd left = identity - rho[j] * sj * yj.transpose();
+    h = left * h * left.transpose() + rho[j] * sj * sj.transpose();
+  }
+  const Eigen::VectorXd expected = -h * Eigen::Map<const Eigen::VectorXd>(g.data(), kDofs);
+  // Both are a few dozen products of O(1) numbers: round-off ~1e-15 of |expected|.
+  for (std::size_t k = 0; k < kDofs; ++k) {
+    EXPECT_NEAR(d[k], expected[k], 1e-12 * expected.norm()) << k;
+  }
+  // Without pairs, steepest descent scaled by gamma.
+  lbfgs_direction(s.data(), y.data(), rho.data(), a.data(), kSlots, 0, kNewest, kGamma, g.data(),
+                  d.data(), kDofs);
+  for (std::size_t k = 0; k < kDofs; ++k) EXPECT_EQ(d[k], -kGamma * g[k]);
+}
+
+TYPED_TEST(Lbfgs, RelaxesDeepOverlaps) {
+  constexpr int D = TypeParam::value;
+  // A random placement: forces ~ K D_s, the Hessian far from positive definite, contacts made
+  // and broken all the way. The energy never rises (each step passes an Armijo test), and the
+  // force falls by 10^4, as Newton's fallbacks ask.
+  System<D> s = system_of(deep_overlaps<D>());
+  const double e0 = s.evaluate_energy();
+  const double f0 = s.max_force();
+  LbfgsWorkspace ws;
+  const RelaxResult r = lbfgs_relax(s, LbfgsParams{}, 1e-4 * f0, 1000000, ws);
+  ASSERT_TRUE(r.converged) << r.reason;
+  EXPECT_LT(r.max_force, 1e-4 * f0);
+  EXPECT_LT(s.evaluate_energy(), e0);
+  // Every move was told to the neighbor list: the forces through it are those through a fresh
+  // list (the same pairs; the sums in another order, so to round-off: |F| <~ 1 K D_s here).
+  s.evaluate_forces();
+  const auto kept = s.force;
+  System<D> rebuilt = system_of(s.config);
+  rebuilt.evaluate_forces();
+  for (std::size_t i = 0; i < kept.size(); ++i) {
+    EXPECT_NEAR((kept[i] - rebuilt.force[i]).norm(), 0.0, 1e-12) << i;
+  }
+  this->RecordProperty("iterations", std::to_string(r.iterations));
+}
+
+TYPED_TEST(Lbfgs, NewtonCrossesInstabilitiesWithIt) {
+  constexpr int D = TypeParam::value;
+  // From deep overlaps Newton's first factorisation has negative pivots: its fallbacks take the
+  // state through, by L-BFGS by default and by FIRE without it, to the same tolerance.
+  System<D> with = system_of(deep_overlaps<D>());
+  const RelaxResult rw = newton_relax(with, NewtonParams{}, kTightForceTol, 1000000);
+  ASSERT_TRUE(rw.converged) << rw.reason;
+  EXPECT_LT(rw.max_force, kTightForceTol);
+  EXPECT_NE(rw.reason.find("fell back to L-BFGS"), std::string::npos) << rw.reason;
+  NewtonParams fire_only;
+  fire_only.lbfgs_fallbacks = false;
+  System<D> without = system_of(deep_overlaps<D>());
+  const RelaxResult ro = newton_relax(without, fire_only, kTightForceTol, 1000000);
+  ASSERT_TRUE(ro.converged) << ro.reason;
+  EXPECT_LT(ro.max_force, kTightForceTol);
+  EXPECT_EQ(ro.reason.find("L-BFGS"), std::string::npos) << ro.reason;
+  EXPECT_NE(ro.reason.find("fell back to FIRE"), std::string::npos) << ro.reason;
+  this->RecordProperty("evaluations_lbfgs", std::to_string(rw.force_evaluations));
+  this->RecordProperty("evaluations_fire", std::to_string(ro.force_evaluations));
+}
+
+}  // namespace
+}  // namespace sim
