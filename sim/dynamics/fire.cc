@@ -8,7 +8,6 @@ namespace sim {
 template <int D>
 RelaxResult fire_relax(System<D>& system, const FireParams& params, double force_tol,
                        long long max_iterations) {
-  RelaxResult result;
   const long long evals_before = system.force_evaluations;
   auto& x = system.config.position;
   const auto& inv_m = system.inverse_mass;
@@ -24,12 +23,7 @@ RelaxResult fire_relax(System<D>& system, const FireParams& params, double force
   const auto& f = system.force;
 
   auto finish = [&](bool converged, const char* reason) {
-    result.converged = converged;
-    result.iterations = it;
-    result.max_force = fmax;
-    result.force_evaluations = system.force_evaluations - evals_before;
-    result.reason = reason;
-    return result;
+    return relax_result(converged, it, fmax, system.force_evaluations - evals_before, reason);
   };
 
   if (fmax < force_tol) return finish(true, "force below tolerance");

@@ -104,7 +104,6 @@ void lbfgs_direction(const double* s, const double* y, const double* rho, double
 template <int D>
 RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double force_tol,
                         long long max_iterations, LbfgsWorkspace& ws) {
-  RelaxResult result;
   const long long evals_before = system.force_evaluations;
   const std::size_t n = system.config.position.size();
   const std::size_t dofs = D * n;
@@ -144,12 +143,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
   long long best_it = 0;
 
   auto finish = [&](bool converged, const char* reason) {
-    result.converged = converged;
-    result.iterations = it;
-    result.max_force = fmax;
-    result.force_evaluations = system.force_evaluations - evals_before;
-    result.reason = reason;
-    return result;
+    return relax_result(converged, it, fmax, system.force_evaluations - evals_before, reason);
   };
 
   auto direction = [&]() {

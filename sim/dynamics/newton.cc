@@ -392,7 +392,6 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
                          long long max_iterations, NewtonWorkspace<D>* workspace) {
   NewtonWorkspace<D> local;
   NewtonWorkspace<D>& ws = workspace ? *workspace : local;
-  RelaxResult result;
   const long long evals_before = system.force_evaluations;
   long long iterations = 0;
   std::string story;
@@ -400,12 +399,8 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
   double energy = 0.0;
 
   auto finish = [&](bool converged, const std::string& reason) {
-    result.converged = converged;
-    result.iterations = iterations;
-    result.max_force = fmax;
-    result.force_evaluations = system.force_evaluations - evals_before;
-    result.reason = story.empty() ? reason : story + "; " + reason;
-    return result;
+    return relax_result(converged, iterations, fmax, system.force_evaluations - evals_before,
+                        story.empty() ? reason : story + "; " + reason);
   };
   auto add = [&](const std::string& what) { story += (story.empty() ? "" : "; ") + what; };
   // FIRE from the current state to `tol`; false if it failed (the reason is then in story).
@@ -455,13 +450,11 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
       iterations += r.iterations;
       fmax = r.max_force;
       ++ws.lbfgs_relaxations;
-      ws.lbfgs_iterations += r.iterations;
       const std::string label = "fell back to L-BFGS (" + phase.why + ")";
       if (r.converged) {
         add(label + ": to " + short_number(tol) + " in " + std::to_string(r.iterations) +
             " iterations");
       } else {
-        ++ws.lbfgs_failures;
         add(label + ": stopped after " + std::to_string(r.iterations) + " iterations: " + r.reason);
         if (!fire(tol, "then FIRE")) return finish(false, "not converged");
       }

@@ -141,9 +141,7 @@ struct NewtonWorkspace {
   long long analyses = 0;
   long long newton_steps = 0;
   long long fallbacks = 0;
-  long long lbfgs_relaxations = 0;  // fallbacks crossed by L-BFGS
-  long long lbfgs_iterations = 0;
-  long long lbfgs_failures = 0;      // of them, those FIRE finished
+  long long lbfgs_relaxations = 0;   // fallbacks crossed by L-BFGS
   long long pcg_solves = 0;          // steps solved by preconditioned conjugate gradients
   long long pcg_iterations = 0;      // their iterations (one preconditioner solve each)
   long long pcg_failures = 0;        // PCG solves that gave up (then H was refactorised)

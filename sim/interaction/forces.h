@@ -26,11 +26,17 @@ struct PairSums {
   long long touching = 0;
 };
 
-// Sets force[i] to the net contact force on i. With kSums, also fills *sums.
-template <int D, bool kSums>
-void compute_forces(const Configuration<D>& c, const NeighborList<D>& list,
-                    const HarmonicContact& contact, std::vector<Vec<D>>& force,
-                    PairSums<D>* sums = nullptr) {
+// What a force evaluation computes besides the forces. What is not asked for is not computed.
+enum class PairExtras { kNone, kEnergy, kSums };
+
+// Sets force[i] to the net contact force on i; returns the energy with kEnergy or kSums (else
+// 0), and with kSums also fills *sums (energy, virial, r^2 sum, touching pairs).
+template <int D, PairExtras kExtras>
+double accumulate_pair_forces(const Configuration<D>& c, const NeighborList<D>& list,
+                              const HarmonicContact& contact, std::vector<Vec<D>>& force,
+                              PairSums<D>* sums) {
+  constexpr bool kWithEnergy = kExtras != PairExtras::kNone;
+  constexpr bool kWithSums = kExtras == PairExtras::kSums;
   force.assign(c.position.size(), Vec<D>::Zero());
   Vec<D>* f = force.data();
   double energy = 0.0;
@@ -44,19 +50,29 @@ void compute_forces(const Configuration<D>& c, const NeighborList<D>& list,
         const Vec<D> fij = t.force_over_r * d;
         f[i] += fij;
         f[j] -= fij;
-        if constexpr (kSums) {
-          energy += t.energy;
+        if constexpr (kWithEnergy) energy += t.energy;
+        if constexpr (kWithSums) {
           virial.noalias() += d * fij.transpose();
           r2_sum += r2;
           ++touching;
         }
       });
-  if constexpr (kSums) {
+  if constexpr (kWithSums) {
     sums->energy = energy;
     sums->virial = virial;
     sums->r2_sum = r2_sum;
     sums->touching = touching;
   }
+  return energy;
+}
+
+// Sets force[i] to the net contact force on i. With kSums, also fills *sums.
+template <int D, bool kSums>
+void compute_forces(const Configuration<D>& c, const NeighborList<D>& list,
+                    const HarmonicContact& contact, std::vector<Vec<D>>& force,
+                    PairSums<D>* sums = nullptr) {
+  accumulate_pair_forces<D, kSums ? PairExtras::kSums : PairExtras::kNone>(c, list, contact, force,
+                                                                           sums);
 }
 
 // Sets force[i] to the net contact force on i and returns the energy: what a line search needs,
@@ -64,19 +80,7 @@ void compute_forces(const Configuration<D>& c, const NeighborList<D>& list,
 template <int D>
 double compute_forces_energy(const Configuration<D>& c, const NeighborList<D>& list,
                              const HarmonicContact& contact, std::vector<Vec<D>>& force) {
-  force.assign(c.position.size(), Vec<D>::Zero());
-  Vec<D>* f = force.data();
-  double energy = 0.0;
-  for_each_touching_pair(
-      c, list, [&](std::uint32_t i, std::uint32_t j, const Vec<D>& d, double r2, double sigma) {
-        const double r = std::sqrt(r2);
-        const PairTerm t = contact(r, sigma);
-        const Vec<D> fij = t.force_over_r * d;
-        f[i] += fij;
-        f[j] -= fij;
-        energy += t.energy;
-      });
-  return energy;
+  return accumulate_pair_forces<D, PairExtras::kEnergy>(c, list, contact, force, nullptr);
 }
 
 }  // namespace sim
