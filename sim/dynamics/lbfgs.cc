@@ -96,11 +96,13 @@ void lbfgs_direction(const double* s, const double* y, const double* rho, double
   }
 }
 
-// NOTE: memory 4. Force evaluations of whole Newton runs (30 strain steps at p~ = 1e-3, the
-// matched tolerance; three packings of 2D N = 1024 and two of 3D N = 512), relative to memory 4
-// in the same run: memory 2 1.2-1.8x, 3 1.2-1.5x (and one run that stalled), 6 0.86-1.27x, 8
-// (2D only) 1.05-1.66x. CPU time of the same runs, memories 3, 4 and 6 alternating twice: 4 the
-// fastest in 8 of the 10 pairs of runs. Each stored pair adds two passes over the coordinates.
+// NOTE: memory 4, chosen with earlier forms of this code (the evaluations with a version on Eigen
+// vectors, the times with this one before the trapezoidal line search). Force evaluations of
+// whole Newton runs (30 strain steps at p~ = 1e-3, the matched tolerance; three packings of 2D
+// N = 1024 and two of 3D N = 512), relative to memory 4 in the same run: memory 2 1.2-1.8x, 3
+// 1.2-1.5x (and one run that stalled), 6 0.86-1.27x, 8 (2D only) 1.05-1.66x. CPU time of the
+// same runs with memories 3, 4 and 6, two rounds: 4 the fastest in 7 of the 10 packing-rounds,
+// 6 in the other 3. Each stored pair adds two passes over the coordinates.
 template <int D>
 RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double force_tol,
                         long long max_iterations, LbfgsWorkspace& ws) {

@@ -11,10 +11,10 @@
 //
 // What it is for: crossing an instability, where the Hessian is not positive definite and
 // Newton does not apply. There (2D N = 1024 and 3D N = 512 at p~ = 1e-3, the matched tolerance
-// of the LAMMPS comparison) it needs 0.61x the force evaluations FIRE needed, each with the
-// energy (compute_forces_energy: no virial); its vector work per iteration costs 0.9 of an
-// evaluation in 2D and half of one in 3D, so whole Newton runs take 0.88x the CPU time
-// (docs/benchmarks.md).
+// of the LAMMPS comparison) whole Newton runs with it take 0.61x the force evaluations they took
+// with FIRE fallbacks, each evaluation with the energy (compute_forces_energy: no virial); its
+// vector work per iteration costs 0.9 of an evaluation in 2D and half of one in 3D, so the runs
+// take 0.88x the CPU time (docs/benchmarks.md).
 //
 // Stops when the largest net force is below force_tol (absolute, K D_s), after max_iterations,
 // when a line search fails even along steepest descent, or after max_stalled iterations

@@ -826,8 +826,9 @@ def explanation(results, micro, ys_kernel):
         text += ("The steps where mu fell made "
                  + ", ".join(f"{100 * e['share_drop']:.0f}%" for _, e, _ in split)
                  + " of Newton's evaluations (same order). Through an instability Newton hands "
-                 "over to L-BFGS, which needs about 0.6 of FIRE's evaluations there but costs "
-                 "more per iteration (docs/benchmarks.md): there the ratio is set by the cost of "
+                 "over to L-BFGS, with which whole Newton runs at p~ = 1e-3 take about 0.6 of the "
+                 "evaluations they took with FIRE there, at a higher cost per iteration "
+                 "(docs/benchmarks.md): there the ratio is set by the cost of "
                  "an evaluation and the iterations an event takes, not by the floor.")
         L.append(text)
     L.append("")
