@@ -3,11 +3,18 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <functional>
 #include <stdexcept>
 
 namespace sim {
 
 namespace {
+
+std::uint32_t get_i(const std::pair<std::uint32_t, std::uint32_t>& p) { return p.first; }
+template <typename ImagePair>
+std::uint32_t get_i(const ImagePair& p) {
+  return p.i;
+}
 
 // Smallest singular value of the simple-shear matrix [[1, g], [0, 1]].
 double shear_sigma_min(double g) { return std::sqrt(1.0 + 0.25 * g * g) - 0.5 * std::abs(g); }
@@ -53,10 +60,34 @@ void NeighborList<D>::add_pair(std::uint32_t i, std::uint32_t j, const std::arra
   }
 }
 
+namespace {
+
+// Sorts v, whose elements the builds append grouped by particle i in increasing order: then
+// each group (a few tens of pairs) is sorted on its own, several times faster than one sort of
+// the whole list. Any other order is sorted whole.
+template <typename T, typename Less>
+void sort_grouped(std::vector<T>& v, Less less) {
+  const auto first_of = [](const T& e) { return get_i(e); };
+  const bool grouped = std::is_sorted(
+      v.begin(), v.end(), [&](const T& a, const T& b) { return first_of(a) < first_of(b); });
+  if (!grouped) {
+    std::sort(v.begin(), v.end(), less);
+    return;
+  }
+  for (auto begin = v.begin(); begin != v.end();) {
+    auto end = begin;
+    while (end != v.end() && first_of(*end) == first_of(*begin)) ++end;
+    std::sort(begin, end, less);
+    begin = end;
+  }
+}
+
+}  // namespace
+
 template <int D>
 void NeighborList<D>::sort_pairs() {
-  std::sort(interior_.begin(), interior_.end());
-  std::sort(boundary_.begin(), boundary_.end(), [](const ImagePair& a, const ImagePair& b) {
+  sort_grouped(interior_, std::less<>());
+  sort_grouped(boundary_, [](const ImagePair& a, const ImagePair& b) {
     if (a.i != b.i) return a.i < b.i;
     if (a.j != b.j) return a.j < b.j;
     return a.image < b.image;
@@ -104,15 +135,27 @@ void NeighborList<D>::build_cells(const Configuration<D>& c) {
     std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
     for (int i = 0; i < n; ++i) cell_particles_[fill[cell_of_[i]]++] = i;
   }
+  in_cells_.resize(n);
+  for (int p = 0; p < n; ++p) in_cells_[p] = wrapped_[cell_particles_[p]];
+  // Through local pointers: the stores of add_pair() would make the compiler reload members.
+  const int* const cell_start = cell_start_.data();
+  const int* const cell_particles = cell_particles_.data();
+  const Vec<D>* const in_cells = in_cells_.data();
 
   const double lx = box.length(0);
   const double ly = box.length(1);
   const double offset = box.offset();
   const double unwrapped = box.unwrapped_offset();
+  const double half_lx = 0.5 * lx;
+  const double lz = box.length(D - 1);
+  const double half_lz = 0.5 * lz;
+  // Round-off of the wrapped separations is ~1e-16 of the box: 1e-9 of r^2 is far beyond it.
+  const double prefilter_r2 = r2 * (1.0 + 1e-9);
 
   for (int i = 0; i < n; ++i) {
-    const Vec<D>& xi = wrapped_[i];
+    const Vec<D> xi = wrapped_[i];
     const int cy = cell_coord(xi[1], 1);
+    const int cz = D == 3 ? cell_coord(xi[D - 1], D - 1) : 0;
     for (int dy = -1; dy <= 1; ++dy) {
       int row = cy + dy;
       const int ny = row < 0 ? -1 : (row >= n_cells[1] ? 1 : 0);
@@ -128,11 +171,35 @@ void NeighborList<D>::build_cells(const Configuration<D>& c) {
           std::array<int, D> k;
           k[0] = col;
           k[1] = row;
-          if constexpr (D == 3) k[2] = (cell_coord(xi[2], 2) + dz + n_cells[2]) % n_cells[2];
+          if constexpr (D == 3) k[2] = (cz + dz + n_cells[2]) % n_cells[2];
           const int cell = cell_index(k);
-          for (int p = cell_start_[cell]; p < cell_start_[cell + 1]; ++p) {
-            const int j = cell_particles_[p];
+          const int end = cell_start[cell + 1];
+          for (int p = cell_start[cell]; p < end; ++p) {
+            const int j = cell_particles[p];
             if (j <= i) continue;
+            // A cheap test first, on the wrapped copies (the image of j in this cell, to the
+            // nearest x and z image): the same minimum-image separation up to round-off for
+            // every pair within the radius, so with its margin it drops no pair the test below
+            // keeps, and that test decides on the positions themselves as it always has.
+            {
+              const Vec<D>& xj = in_cells[p];
+              double s2 = 0.0;
+              double sx = xi[0] - xj[0] - ny * offset;
+              if (sx > half_lx) sx -= lx;
+              if (sx > half_lx) sx -= lx;
+              if (sx < -half_lx) sx += lx;
+              if (sx < -half_lx) sx += lx;
+              s2 += sx * sx;
+              const double sy = xi[1] - xj[1] - ny * ly;
+              s2 += sy * sy;
+              if constexpr (D == 3) {
+                double sz = xi[2] - xj[2];
+                if (sz > half_lz) sz -= lz;
+                if (sz < -half_lz) sz += lz;
+                s2 += sz * sz;
+              }
+              if (!(s2 < prefilter_r2)) continue;
+            }
             Vec<D> d = c.position[i] - c.position[j];
             std::array<int, D> img;
             img[1] = static_cast<int>(std::nearbyint(d[1] / ly));

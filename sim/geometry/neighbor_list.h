@@ -95,6 +95,7 @@ class NeighborList {
   std::vector<int> cell_start_;
   std::vector<int> cell_particles_;
   std::vector<Vec<D>> wrapped_;
+  std::vector<Vec<D>> in_cells_;  // wrapped_ in the order of cell_particles_
 };
 
 extern template class NeighborList<2>;

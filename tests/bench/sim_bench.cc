@@ -81,6 +81,28 @@ void BM_Forces(benchmark::State& state) {
                          benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
+// One neighbor-list build (cells, then the sorted pairs) at the prepared packing.
+template <int D>
+void BM_NeighborBuild(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  const auto& ck = prepared(D, n, p_tilde);
+  auto spec = bench_scene(D, n, p_tilde, "fire", false, 0);
+  sim::io::Snapshot snap;
+  snap.dimension = D;
+  snap.box_lengths = ck.box_lengths;
+  snap.strain = ck.strain;
+  snap.position = ck.position;
+  snap.diameter = sim::bidisperse_diameters(n, 1.4);
+  auto system = sim::make_system<D>(spec, sim::io::to_configuration<D>(snap));
+  for (auto _ : state) {
+    system.list.build(system.config);
+    benchmark::DoNotOptimize(system.list.interior().data());
+  }
+  state.counters["pairs"] =
+      static_cast<double>(system.list.interior().size() + system.list.boundary().size());
+}
+
 // Runs `steps` strain steps from the prepared packing per iteration; counters: time and force
 // evaluations per strain step.
 void time_strain_steps(benchmark::State& state, const sim::io::SceneSpec& spec,
@@ -196,6 +218,8 @@ void MatchedArgs(benchmark::internal::Benchmark* b, int n) {
 
 BENCHMARK(BM_Forces<2>)->Apply([](auto* b) { ForceArgs(b, 1024); });
 BENCHMARK(BM_Forces<3>)->Apply([](auto* b) { ForceArgs(b, 512); });
+BENCHMARK(BM_NeighborBuild<2>)->Apply([](auto* b) { ForceArgs(b, 1024); });
+BENCHMARK(BM_NeighborBuild<3>)->Apply([](auto* b) { ForceArgs(b, 512); });
 BENCHMARK(BM_StrainStep<2>)->Apply([](auto* b) { StepArgs(b, 1024); }) -> Iterations(3);
 BENCHMARK(BM_StrainStep<3>)->Apply([](auto* b) { StepArgs(b, 512); }) -> Iterations(3);
 BENCHMARK(BM_NewtonAlgebra<2>)
