@@ -21,9 +21,10 @@ constexpr double kArmijo = 1e-4;
 // decides.
 constexpr double kEnergyRoundoff = 1e-12;
 
-// PCG stops at the latest when the residual of the linear system is below this times
-// force_tol: the linear model then puts the largest force well below tolerance.
-constexpr double kLinearResidualFactor = 0.1;
+// PCG stops at the latest when every particle's residual force is below this times force_tol:
+// the linear model then puts the largest force below tolerance with a margin of 2 for the
+// nonlinear terms (below 1e-2 of the residual in the second step of a strain step).
+constexpr double kLinearResidualFactor = 0.5;
 
 // A pair's eigen-components below this fraction of its largest are left out of the correction:
 // for a single contact that is the stress term, K delta / r against the normal stiffness K.
@@ -139,14 +140,33 @@ Correction update_correction(NewtonWorkspace<D>& ws, int max_columns) {
                                               : Correction::kNotPositiveDefinite;
 }
 
+// max_i |r_i| over the particles' D-vectors of r.
+template <int D>
+double largest_particle_norm(const Eigen::VectorXd& r) {
+  double m2 = 0.0;
+  for (Eigen::Index i = 0; i + D <= r.size(); i += D) {
+    m2 = std::max(m2, r.template segment<D>(i).squaredNorm());
+  }
+  return std::sqrt(m2);
+}
+
 // Conjugate gradients on ws.hessian (H + lambda I at the current positions) dx = ws.rhs,
 // preconditioned with the factorisation in ws.factor (of an earlier, positive-definite H) and its
-// correction, from dx = 0 until |r| <= tolerance. Returns the iterations (each one preconditioner
+// correction, from dx = 0 until |r| <= tolerance or max_i |r_i| <= particle_tolerance (r_i the
+// residual of particle i). Returns the iterations (each one preconditioner
 // solve and one product with H); minus them if it met a direction of negative curvature (H is not
 // positive definite: an instability); 0 if it gave up otherwise (no convergence in max_iterations,
 // zero curvature or a non-positive preconditioned residual, which round-off can make).
 template <int D>
-int preconditioned_cg(NewtonWorkspace<D>& ws, double tolerance, int max_iterations) {
+int preconditioned_cg(NewtonWorkspace<D>& ws, double tolerance, double particle_tolerance,
+                      int max_iterations) {
+  const double gate = particle_tolerance * std::sqrt(static_cast<double>(ws.rhs.size() / D));
+  auto small_enough = [&]() {
+    const double norm = ws.residual.norm();
+    if (norm <= tolerance) return true;
+    if (!(norm <= gate)) return false;
+    return largest_particle_norm<D>(ws.residual) <= particle_tolerance;
+  };
   const auto h = ws.hessian.lower().template selfadjointView<Eigen::Lower>();
   ws.step.setZero(ws.rhs.size());
   ws.residual = ws.rhs;
@@ -161,7 +181,7 @@ int preconditioned_cg(NewtonWorkspace<D>& ws, double tolerance, int max_iteratio
     const double a = rz / curvature;
     ws.step += a * ws.direction;
     ws.residual -= a * ws.product;
-    if (ws.residual.norm() <= tolerance) return k;
+    if (small_enough()) return k;
     precondition(ws, ws.residual, ws.preconditioned);
     const double rz_next = ws.residual.dot(ws.preconditioned);
     ws.direction = ws.preconditioned + (rz_next / rz) * ws.direction;
@@ -200,6 +220,9 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
   double damping = 0.0;  // Levenberg-Marquardt shift on top of params.shift, in K
   int damped_steps = 0;
   int last_pcg_iterations = 0;
+  // The next step may solve with the H of this step's start (a chord step): set after a full
+  // step that reduced the largest force by chord_ratio or more.
+  bool chord = false;
   auto stop = [&](PhaseEnd end, std::string why) {
     phase.end = end;
     phase.why = std::move(why);
@@ -230,7 +253,11 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
     };
     bool solved = false;
     bool by_pcg = !refactor && ws.factored;
-    if (by_pcg) {
+    const bool chord_step = chord && by_pcg;
+    chord = false;
+    if (chord_step) {
+      assembled = true;  // H of the previous step's start, and its correction, as they are
+    } else if (by_pcg) {
       assemble();
       if (ws.factor_cost_ratio >= params.correction_cost_ratio) {
         const Correction c = update_correction(ws, params.max_corrections);
@@ -249,9 +276,9 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
       }
     }
     if (by_pcg) {
-      const double tolerance =
-          std::max(params.pcg_tolerance * ws.rhs.norm(), kLinearResidualFactor * force_tol);
-      const int pcg = preconditioned_cg(ws, tolerance, params.max_pcg_iterations);
+      const int pcg =
+          preconditioned_cg(ws, params.pcg_tolerance * ws.rhs.norm(),
+                            kLinearResidualFactor * force_tol, params.max_pcg_iterations);
       ++ws.pcg_solves;
       last_pcg_iterations = pcg;
       if (pcg > 0) {
@@ -260,6 +287,7 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
       } else {
         ws.pcg_iterations += pcg < 0 ? -pcg : params.max_pcg_iterations;
         ++ws.pcg_failures;
+        if (chord_step) continue;  // again with H assembled here
         if (pcg < 0 && damping == 0.0 && params.max_damped_steps == 0) {
           // H is not positive definite here, and no shifted steps are allowed: a factorisation
           // would only confirm it.
@@ -316,6 +344,7 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
     }
     const double step_max = std::sqrt(step2);
     if (!(slope > 0.0) || !std::isfinite(step_max)) {
+      if (chord_step) continue;  // again with H assembled here
       if (!fresh) {
         refactor = true;
         continue;
@@ -355,6 +384,7 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
       x = ws.start_position;
       system.note_moved(applied * step_max);
       system.force = ws.start_force;
+      if (chord_step) continue;
       if (!fresh) {
         refactor = true;
         continue;
@@ -366,6 +396,8 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
     // The factorisation is kept as the preconditioner of the next steps (PCG on the H of their
     // positions) until PCG needs more than half its iterations.
     refactor = 2 * last_pcg_iterations > params.max_pcg_iterations;
+    if (chord_step) ++ws.chord_steps;
+    chord = damping == 0.0 && alpha == 1.0 && ratio <= params.chord_ratio;
     if (damping > 0.0) {
       // A shifted step: lower the shift toward the Newton step. Such steps do not count as
       // stalls but are limited in number.

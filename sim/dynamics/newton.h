@@ -88,10 +88,22 @@ struct NewtonParams {
   LbfgsParams lbfgs;
   // With a factorisation of an earlier H (an earlier step, or an earlier strain step), the step
   // solves the current (H + lambda I) dx = F - <F> by conjugate gradients preconditioned with
-  // it, to a residual below pcg_tolerance |F - <F>| (or 0.1 force_tol, whichever is larger), in
-  // at most max_pcg_iterations; otherwise H is refactorised (on negative curvature: see
-  // max_damped_steps).
+  // it, to a residual below pcg_tolerance |F - <F>| or with every particle's residual force
+  // below force_tol / 2 (the step then ends below tolerance but for the nonlinear terms, tiny
+  // where the step is small), in at most max_pcg_iterations; otherwise H is refactorised (on
+  // negative curvature: see max_damped_steps).
   double pcg_tolerance = 1e-4;
+  // A full step that reduced the largest force by chord_ratio or more is followed by a chord
+  // step: PCG on the H of that step's start (not assembled again) with the kept factorisation
+  // and correction as they are. Near the minimum H changes over one step by a small fraction
+  // of itself, so the chord step is nearly the Newton step; where it fails (no descent, a failed
+  // line search or PCG), the step is retried with H assembled. 0: never.
+  // NOTE: the second Newton step of a strain step is usually such a step (from ~1e-8 to below
+  // force_tol). Together with the per-particle stop of PCG, measured on 3D N = 512,
+  // p~ = 0.05 (100 strain steps, two packings, matched tolerance 6.25e-9): PCG iterations
+  // 572 -> 512 and 516 -> 450, H not assembled again in 71 of 185 steps (first packing), CPU time
+  // about 0.9x (docs/benchmarks.md).
+  double chord_ratio = 1e-2;
   int max_pcg_iterations = 20;
   // Columns of the low-rank correction of the kept factorisation (0: no correction), used only
   // where a factorisation costs at least correction_cost_ratio solves (counted in flops; see
@@ -146,6 +158,7 @@ struct NewtonWorkspace {
   long long pcg_iterations = 0;      // their iterations (one preconditioner solve each)
   long long pcg_failures = 0;        // PCG solves that gave up (then H was refactorised)
   long long correction_columns = 0;  // columns added to the correction (one solve each)
+  long long chord_steps = 0;         // accepted steps with the H of the previous step's start
   // Flops of the kept factorisation over those of one PCG iteration with it (set with it).
   double factor_cost_ratio = 0.0;
   Eigen::VectorXd rhs;

@@ -294,6 +294,45 @@ TYPED_TEST(Newton, CorrectedFactorisationServesAcrossContactChanges) {
   this->RecordProperty("correction_columns", std::to_string(ws_corrected.correction_columns));
 }
 
+// Strain steps with and without chord steps (the H of the previous step's start reused near
+// the minimum): the same minima, and the chord steps replace assemblies of H.
+TYPED_TEST(Newton, ChordStepsReachTheSameMinima) {
+  constexpr int D = TypeParam::value;
+  constexpr int kSteps = 10;
+  constexpr double kStep = 1e-4;
+  // As in CorrectedFactorisationServesAcrossContactChanges: minima to kTightForceTol agree to
+  // ~ f_tol / lambda_min ~ 1e-6 D_s here.
+  constexpr double kSameMinimumTol = 1e-5;
+  const Configuration<D> packing = testing::jammed<D>(kN, kPTilde, 4);
+  NewtonParams plain;
+  plain.chord_ratio = 0.0;
+  const NewtonParams chord;
+  ASSERT_GT(chord.chord_ratio, 0.0);
+  NewtonWorkspace<D> ws_plain;
+  NewtonWorkspace<D> ws_chord;
+  System<D> a = system_of(packing);
+  System<D> b = system_of(packing);
+  for (int step = 1; step <= kSteps; ++step) {
+    a.config.shear_affine(kStep, step * kStep);
+    b.config.shear_affine(kStep, step * kStep);
+    a.note_moved(kStep * a.config.box.lengths()[1]);
+    b.note_moved(kStep * b.config.box.lengths()[1]);
+    const RelaxResult ra = newton_relax(a, plain, kTightForceTol, 1000000, &ws_plain);
+    const RelaxResult rb = newton_relax(b, chord, kTightForceTol, 1000000, &ws_chord);
+    ASSERT_TRUE(ra.converged) << "step " << step << ": " << ra.reason;
+    ASSERT_TRUE(rb.converged) << "step " << step << ": " << rb.reason;
+    ASSERT_LT(rb.max_force, kTightForceTol);
+    ASSERT_LT(largest_difference(a, b), kSameMinimumTol) << "step " << step;
+  }
+  EXPECT_EQ(ws_plain.chord_steps, 0);
+  EXPECT_GT(ws_chord.chord_steps, 0) << "no chord step was taken: the test tests nothing";
+  // Each step without a chord assembles H once; the chord run must not assemble more often.
+  EXPECT_LE(ws_chord.newton_steps - ws_chord.chord_steps, ws_plain.newton_steps);
+  this->RecordProperty("newton_steps_plain", std::to_string(ws_plain.newton_steps));
+  this->RecordProperty("newton_steps_chord", std::to_string(ws_chord.newton_steps));
+  this->RecordProperty("chord_steps", std::to_string(ws_chord.chord_steps));
+}
+
 TYPED_TEST(Newton, FallsBackToFireFarFromEquilibrium) {
   constexpr int D = TypeParam::value;
   // A random placement with deep overlaps: Newton's region of validity is far away.
