@@ -196,6 +196,15 @@ std::string short_number(double v) {
   return buffer;
 }
 
+// How far a fallback reduces the largest force before Newton resumes: nearer the event where
+// a factorisation is cheap. Before the first factorisation its cost is unknown (0) and taken as
+// cheap: where it is not, that costs one early hand-back.
+template <int D>
+double fallback_reduction(const NewtonParams& params, const NewtonWorkspace<D>& ws) {
+  return ws.factor_cost_ratio < params.cheap_factorisation_ratio ? params.fallback_reduction_cheap
+                                                                 : params.fallback_reduction;
+}
+
 enum class PhaseEnd { kConverged, kFallback, kIterationLimit };
 
 struct Phase {
@@ -474,7 +483,7 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
     if (phase.end == PhaseEnd::kIterationLimit) return finish(false, "iteration limit reached");
     ++ws.fallbacks;
     const double tol = attempt < params.max_fallbacks
-                           ? std::max(force_tol, params.fallback_reduction * fmax)
+                           ? std::max(force_tol, fallback_reduction(params, ws) * fmax)
                            : force_tol;
     if (params.lbfgs_fallbacks && attempt < params.max_fallbacks) {
       const RelaxResult r =

@@ -43,8 +43,8 @@
 //   factorisation fails, the step is not a descent direction, the line search fails, or
 //   max_stalls steps reduce the largest force by less than stall_ratio. L-BFGS (FIRE where it
 //   stops; FIRE alone without lbfgs_fallbacks) then reduces the largest force by
-//   fallback_reduction and Newton resumes; after max_fallbacks such rounds FIRE relaxes to
-//   force_tol.
+//   fallback_reduction (fallback_reduction_cheap where a factorisation is cheap) and Newton
+//   resumes; after max_fallbacks such rounds FIRE relaxes to force_tol.
 //
 // Converged when the largest net force is below force_tol (absolute, K D_s). Every force and
 // energy evaluation is counted in system.force_evaluations; iterations are Newton steps plus
@@ -77,6 +77,19 @@ struct NewtonParams {
   // instability again and costs a factorisation to find out (measured, 2D N = 1024, p~ = 1e-3:
   // 142 factorisations in 50 strain steps against 223).
   double fallback_reduction = 1e-4;
+  // Where the kept factorisation is cheap (it cost fewer than cheap_factorisation_ratio PCG
+  // iterations: NewtonWorkspace::factor_cost_ratio), Newton resumes once the fallback has reduced
+  // the largest force by fallback_reduction_cheap instead: the L-BFGS iterations it saves cost
+  // more than the factorisations that a Newton phase started nearer the event adds.
+  // NOTE: measured with L-BFGS fallbacks at the matched tolerance of the LAMMPS comparison (40
+  // strain steps at p~ = 1e-3, 3 rounds alternating): 2D N = 1024 (ratio 25-33), three
+  // packings, force evaluations 38.4k / 38.3k / 35.5k at 1e-4 against 27.3k / 29.1k / 26.1k at
+  // 1e-2, 81-107 factorisations against 107-112, CPU time 0.82-0.92x; 2D N = 256, 0.75x. In 3D
+  // N = 512 (ratio 114-132) 1e-2 saved 27-37% of the evaluations but added 15-68% more
+  // factorisations (about 250 evaluations each), and 1e-3 saved 17-23% for 2-25% more: the same
+  // time or more, so there the reduction stays 1e-4.
+  double fallback_reduction_cheap = 1e-2;
+  double cheap_factorisation_ratio = 40.0;
   int max_fallbacks = 4;
   // The fallbacks before the last one cross the instability with L-BFGS (lbfgs_relax; FIRE
   // from where it stops if it fails) instead of FIRE. The last one, and the relaxation far from
