@@ -33,6 +33,124 @@ double sum4(std::size_t count, Op op) {
   return (s0 + s1) + (s2 + s3);
 }
 
+// The passes of the two-loop recursion. Each makes its update of d, then returns w.d in sum4's
+// four partial sums (the same additions in the same order, so the same bits), written out on
+// arrays declared not to overlap: with restrict the compiler keeps two partial sums in one SIMD
+// register, where with possible overlap (and through a lambda) it kept the loops scalar.
+enum class Pass {
+  kDot,       // w.v, d untouched
+  kFirst,     // d = src - a v (src distinct from d)
+  kSubtract,  // d = d - a v
+  kScale,     // d = a d
+  kAdd,       // d = d + a v
+  kNegAdd,    // d = -(d + a v)
+};
+
+template <Pass P>
+[[gnu::noinline]] double pass(double* __restrict d, const double* __restrict src, double a,
+                              const double* __restrict v, const double* __restrict w,
+                              std::size_t n) {
+  auto update = [&](std::size_t i) {
+    if constexpr (P == Pass::kFirst) d[i] = src[i] - a * v[i];
+    if constexpr (P == Pass::kSubtract) d[i] = d[i] - a * v[i];
+    if constexpr (P == Pass::kScale) d[i] *= a;
+    if constexpr (P == Pass::kAdd) d[i] = d[i] + a * v[i];
+    if constexpr (P == Pass::kNegAdd) d[i] = -(d[i] + a * v[i]);
+  };
+  auto term = [&](std::size_t i) {
+    if constexpr (P == Pass::kDot) {
+      return v[i] * w[i];
+    } else {
+      return w[i] * d[i];
+    }
+  };
+  double sum[4] = {0.0, 0.0, 0.0, 0.0};
+  std::size_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    for (std::size_t l = 0; l < 4; ++l) {
+      update(k + l);
+      sum[l] += term(k + l);
+    }
+  }
+  for (; k < n; ++k) {
+    update(k);
+    sum[0] += term(k);
+  }
+  return (sum[0] + sum[1]) + (sum[2] + sum[3]);
+}
+
+// The update of a pass alone (the last pass of each loop needs no dot product).
+template <Pass P>
+[[gnu::noinline]] void pass_update(double* __restrict d, const double* __restrict src, double a,
+                                   const double* __restrict v, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    if constexpr (P == Pass::kFirst) d[i] = src[i] - a * v[i];
+    if constexpr (P == Pass::kSubtract) d[i] = d[i] - a * v[i];
+    if constexpr (P == Pass::kNegAdd) d[i] = -(d[i] + a * v[i]);
+  }
+}
+
+// x += c d over n values.
+[[gnu::noinline]] void pass_axpy(double* __restrict x, double c, const double* __restrict d,
+                                 std::size_t n) {
+  for (std::size_t k = 0; k < n; ++k) x[k] += c * d[k];
+}
+
+// g.d over the particles' D-vectors in sum4's partial sums, and the largest |d_i|^2.
+template <int D>
+[[gnu::noinline]] double pass_slope(const double* __restrict g, const double* __restrict d,
+                                    std::size_t particles, double& largest2) {
+  double m2 = 0.0;
+  const double slope = sum4(particles, [&](std::size_t i) {
+    double gd = 0.0;
+    double d2 = 0.0;
+    for (int c = 0; c < D; ++c) {
+      const std::size_t k = D * i + c;
+      gd += g[k] * d[k];
+      d2 += d[k] * d[k];
+    }
+    m2 = std::max(m2, d2);
+    return gd;
+  });
+  largest2 = m2;
+  return slope;
+}
+
+// After a step of `applied` along d, with the new forces f: s = applied d, y = g_new - g and
+// g = g_new = -f; returns s.y, and sets y.y and the largest |f_i|^2.
+template <int D>
+[[gnu::noinline]] double pass_pair(double* __restrict s, double* __restrict y, double* __restrict g,
+                                   const double* __restrict d, const double* __restrict f,
+                                   double applied, std::size_t particles, double& yy_out,
+                                   double& f2_out) {
+  double yy = 0.0;
+  double yy_odd = 0.0;
+  double f2 = 0.0;
+  const double sy = sum4(particles, [&](std::size_t i) {
+    double sy_i = 0.0;
+    double yy_i = 0.0;
+    double f2_i = 0.0;
+    for (int c = 0; c < D; ++c) {
+      const std::size_t k = D * i + c;
+      const double g_new = -f[k];
+      const double sk = applied * d[k];
+      const double yk = g_new - g[k];
+      s[k] = sk;
+      y[k] = yk;
+      sy_i += sk * yk;
+      yy_i += yk * yk;
+      f2_i += g_new * g_new;
+      g[k] = g_new;
+    }
+    ((i & 1) ? yy_odd : yy) += yy_i;
+    f2 = std::max(f2, f2_i);
+    return sy_i;
+  });
+  yy_out = yy + yy_odd;
+  f2_out = f2;
+  return sy;
+}
+
 }  // namespace
 
 void lbfgs_direction(const double* s, const double* y, const double* rho, double* a, int slots,
@@ -46,52 +164,35 @@ void lbfgs_direction(const double* s, const double* y, const double* rho, double
     return;
   }
   int j = newest;
-  {
-    const double* sj = s_col(j);
-    a[j] = rho[j] * sum4(dofs, [&](std::size_t k) { return sj[k] * g[k]; });
-  }
+  a[j] = rho[j] * pass<Pass::kDot>(nullptr, nullptr, 0.0, s_col(j), g, dofs);
   for (int c = 0; c < stored; ++c) {
-    const double* src = c == 0 ? g : d;
     const double* yj = y_col(j);
     const double aj = a[j];
     if (c + 1 < stored) {
       const int older = (j + slots - 1) % slots;
       const double* so = s_col(older);
-      const double dot = sum4(dofs, [&](std::size_t k) {
-        const double q = src[k] - aj * yj[k];
-        d[k] = q;
-        return so[k] * q;
-      });
+      const double dot = c == 0 ? pass<Pass::kFirst>(d, g, aj, yj, so, dofs)
+                                : pass<Pass::kSubtract>(d, nullptr, aj, yj, so, dofs);
       j = older;
       a[j] = rho[j] * dot;
+    } else if (c == 0) {
+      pass_update<Pass::kFirst>(d, g, aj, yj, dofs);
     } else {
-      for (std::size_t k = 0; k < dofs; ++k) d[k] = src[k] - aj * yj[k];
+      pass_update<Pass::kSubtract>(d, nullptr, aj, yj, dofs);
     }
   }
   // j is the oldest pair now.
-  double b = 0.0;
-  {
-    const double* yj = y_col(j);
-    b = rho[j] * sum4(dofs, [&](std::size_t k) {
-          d[k] *= gamma;
-          return yj[k] * d[k];
-        });
-  }
+  double b = rho[j] * pass<Pass::kScale>(d, nullptr, gamma, nullptr, y_col(j), dofs);
   for (int c = 0; c < stored; ++c) {
     const double* sj = s_col(j);
     const double coefficient = a[j] - b;
     if (c + 1 < stored) {
       const int younger = (j + 1) % slots;
-      const double* yy = y_col(younger);
-      const double dot = sum4(dofs, [&](std::size_t k) {
-        const double r = d[k] + coefficient * sj[k];
-        d[k] = r;
-        return yy[k] * r;
-      });
+      const double dot = pass<Pass::kAdd>(d, nullptr, coefficient, sj, y_col(younger), dofs);
       j = younger;
       b = rho[j] * dot;
     } else {
-      for (std::size_t k = 0; k < dofs; ++k) d[k] = -(d[k] + coefficient * sj[k]);
+      pass_update<Pass::kNegAdd>(d, nullptr, coefficient, sj, dofs);
     }
   }
 }
@@ -154,17 +255,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
   // g.d and the largest |d_i|.
   auto measure_direction = [&](double& slope, double& step_max) {
     double m2 = 0.0;
-    slope = sum4(n, [&](std::size_t i) {
-      double gd = 0.0;
-      double d2 = 0.0;
-      for (int c = 0; c < D; ++c) {
-        const std::size_t k = D * i + c;
-        gd += g[k] * d[k];
-        d2 += d[k] * d[k];
-      }
-      m2 = std::max(m2, d2);
-      return gd;
-    });
+    slope = pass_slope<D>(g, d, n, m2);
     step_max = std::sqrt(m2);
   };
 
@@ -192,7 +283,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
       applied = 0.0;
       for (int tries = 0; tries <= params.max_backtracks; ++tries) {
         const double delta = alpha - applied;
-        for (std::size_t k = 0; k < dofs; ++k) x[k] += delta * d[k];
+        pass_axpy(x, delta, d, dofs);
         system.note_moved(std::abs(delta) * step_max);
         applied = alpha;
         const double e = system.evaluate_energy();
@@ -218,7 +309,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
       }
       if (!accepted) {
         // Back to the start of the line search (up to round-off), forces evaluated there.
-        for (std::size_t k = 0; k < dofs; ++k) x[k] -= applied * d[k];
+        pass_axpy(x, -applied, d, dofs);
         system.note_moved(applied * step_max);
         energy = system.evaluate_energy();
         fmax = system.max_force();
@@ -233,29 +324,8 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
       double* y = y_col(slot);
       const double* f = force();
       double yy = 0.0;
-      double yy_odd = 0.0;
       double f2 = 0.0;  // largest |F_i|^2
-      const double sy = sum4(n, [&](std::size_t i) {
-        double sy_i = 0.0;
-        double yy_i = 0.0;
-        double f2_i = 0.0;
-        for (int c = 0; c < D; ++c) {
-          const std::size_t k = D * i + c;
-          const double g_new = -f[k];
-          const double sk = applied * d[k];
-          const double yk = g_new - g[k];
-          s[k] = sk;
-          y[k] = yk;
-          sy_i += sk * yk;
-          yy_i += yk * yk;
-          f2_i += g_new * g_new;
-          g[k] = g_new;
-        }
-        ((i & 1) ? yy_odd : yy) += yy_i;
-        f2 = std::max(f2, f2_i);
-        return sy_i;
-      });
-      yy += yy_odd;
+      const double sy = pass_pair<D>(s, y, g, d, f, applied, n, yy, f2);
       fmax = std::sqrt(f2);
       if (!std::isfinite(fmax)) return finish(false, "non-finite force");
       if (sy > 0.0 && yy > 0.0) {
