@@ -35,8 +35,9 @@ double sum4(std::size_t count, Op op) {
 
 // The passes of the two-loop recursion. Each makes its update of d, then returns w.d in sum4's
 // four partial sums (the same additions in the same order, so the same bits), written out on
-// arrays declared not to overlap: with restrict the compiler keeps two partial sums in one SIMD
-// register, where with possible overlap (and through a lambda) it kept the loops scalar.
+// arrays declared not to overlap, in functions of their own: with restrict the compiler keeps
+// two partial sums in one SIMD register, where with possible overlap it kept the loops scalar
+// (and it did too through sum4's lambda, or when the pass was inlined into its caller).
 enum class Pass {
   kDot,       // w.v, d untouched
   kFirst,     // d = src - a v (src distinct from d)
@@ -46,17 +47,21 @@ enum class Pass {
   kNegAdd,    // d = -(d + a v)
 };
 
+// The update of pass P at index i.
+template <Pass P>
+inline void pass_element(double* d, const double* src, double a, const double* v, std::size_t i) {
+  if constexpr (P == Pass::kFirst) d[i] = src[i] - a * v[i];
+  if constexpr (P == Pass::kSubtract) d[i] = d[i] - a * v[i];
+  if constexpr (P == Pass::kScale) d[i] *= a;
+  if constexpr (P == Pass::kAdd) d[i] = d[i] + a * v[i];
+  if constexpr (P == Pass::kNegAdd) d[i] = -(d[i] + a * v[i]);
+}
+
 template <Pass P>
 [[gnu::noinline]] double pass(double* __restrict d, const double* __restrict src, double a,
                               const double* __restrict v, const double* __restrict w,
                               std::size_t n) {
-  auto update = [&](std::size_t i) {
-    if constexpr (P == Pass::kFirst) d[i] = src[i] - a * v[i];
-    if constexpr (P == Pass::kSubtract) d[i] = d[i] - a * v[i];
-    if constexpr (P == Pass::kScale) d[i] *= a;
-    if constexpr (P == Pass::kAdd) d[i] = d[i] + a * v[i];
-    if constexpr (P == Pass::kNegAdd) d[i] = -(d[i] + a * v[i]);
-  };
+  auto update = [&](std::size_t i) { pass_element<P>(d, src, a, v, i); };
   auto term = [&](std::size_t i) {
     if constexpr (P == Pass::kDot) {
       return v[i] * w[i];
@@ -83,11 +88,7 @@ template <Pass P>
 template <Pass P>
 [[gnu::noinline]] void pass_update(double* __restrict d, const double* __restrict src, double a,
                                    const double* __restrict v, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) {
-    if constexpr (P == Pass::kFirst) d[i] = src[i] - a * v[i];
-    if constexpr (P == Pass::kSubtract) d[i] = d[i] - a * v[i];
-    if constexpr (P == Pass::kNegAdd) d[i] = -(d[i] + a * v[i]);
-  }
+  for (std::size_t i = 0; i < n; ++i) pass_element<P>(d, src, a, v, i);
 }
 
 // x += c d over n values.

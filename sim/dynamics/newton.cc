@@ -23,7 +23,8 @@ constexpr double kEnergyRoundoff = 1e-12;
 
 // PCG stops at the latest when every particle's residual force is below this times force_tol:
 // the linear model then puts the largest force below tolerance with a margin of 2 for the
-// nonlinear terms (below 1e-2 of the residual in the second step of a strain step).
+// nonlinear terms (the chord steps of 3D N = 512 at p~ = 0.05 landed at 2e-11 to 1.3e-10 against
+// this stop's 1.6e-10).
 constexpr double kLinearResidualFactor = 0.5;
 
 // A pair's eigen-components below this fraction of its largest are left out of the correction:

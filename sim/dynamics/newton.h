@@ -85,8 +85,8 @@ struct NewtonParams {
   // strain steps at p~ = 1e-3, 3 rounds alternating): 2D N = 1024 (ratio 25-33), three
   // packings, force evaluations 38.4k / 38.3k / 35.5k at 1e-4 against 27.3k / 29.1k / 26.1k at
   // 1e-2, 81-107 factorisations against 107-112, CPU time 0.82-0.92x; 2D N = 256, 0.75x. In 3D
-  // N = 512 (ratio 114-132) 1e-2 saved 27-37% of the evaluations but added 15-68% more
-  // factorisations (about 250 evaluations each), and 1e-3 saved 17-23% for 2-25% more: the same
+  // N = 512 (ratio 114-132) 1e-2 saved 30-37% of the evaluations but added 38-68% more
+  // factorisations (about 250 evaluations each), and 1e-3 saved 17-23% for 3-25% more: the same
   // time or more, so there the reduction stays 1e-4.
   double fallback_reduction_cheap = 1e-2;
   double cheap_factorisation_ratio = 40.0;

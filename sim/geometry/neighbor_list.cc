@@ -16,6 +16,25 @@ std::uint32_t get_i(const ImagePair& p) {
   return p.i;
 }
 
+// Sorts v, whose elements the builds append grouped by particle i in increasing order: then
+// each group (a few tens of pairs) is sorted on its own, several times faster than one sort of
+// the whole list. Any other order is sorted whole.
+template <typename T, typename Less>
+void sort_grouped(std::vector<T>& v, Less less) {
+  const bool grouped = std::is_sorted(v.begin(), v.end(),
+                                      [](const T& a, const T& b) { return get_i(a) < get_i(b); });
+  if (!grouped) {
+    std::sort(v.begin(), v.end(), less);
+    return;
+  }
+  for (auto begin = v.begin(); begin != v.end();) {
+    auto end = begin;
+    while (end != v.end() && get_i(*end) == get_i(*begin)) ++end;
+    std::sort(begin, end, less);
+    begin = end;
+  }
+}
+
 // Smallest singular value of the simple-shear matrix [[1, g], [0, 1]].
 double shear_sigma_min(double g) { return std::sqrt(1.0 + 0.25 * g * g) - 0.5 * std::abs(g); }
 
@@ -59,30 +78,6 @@ void NeighborList<D>::add_pair(std::uint32_t i, std::uint32_t j, const std::arra
     boundary_.push_back({i, j, n});
   }
 }
-
-namespace {
-
-// Sorts v, whose elements the builds append grouped by particle i in increasing order: then
-// each group (a few tens of pairs) is sorted on its own, several times faster than one sort of
-// the whole list. Any other order is sorted whole.
-template <typename T, typename Less>
-void sort_grouped(std::vector<T>& v, Less less) {
-  const auto first_of = [](const T& e) { return get_i(e); };
-  const bool grouped = std::is_sorted(
-      v.begin(), v.end(), [&](const T& a, const T& b) { return first_of(a) < first_of(b); });
-  if (!grouped) {
-    std::sort(v.begin(), v.end(), less);
-    return;
-  }
-  for (auto begin = v.begin(); begin != v.end();) {
-    auto end = begin;
-    while (end != v.end() && first_of(*end) == first_of(*begin)) ++end;
-    std::sort(begin, end, less);
-    begin = end;
-  }
-}
-
-}  // namespace
 
 template <int D>
 void NeighborList<D>::sort_pairs() {
@@ -184,10 +179,9 @@ void NeighborList<D>::build_cells(const Configuration<D>& c) {
             {
               const Vec<D>& xj = in_cells[p];
               double s2 = 0.0;
+              // In (-1.5 L_x, 1.5 L_x): both copies in [0, L_x), |offset| <= L_x / 2.
               double sx = xi[0] - xj[0] - ny * offset;
               if (sx > half_lx) sx -= lx;
-              if (sx > half_lx) sx -= lx;
-              if (sx < -half_lx) sx += lx;
               if (sx < -half_lx) sx += lx;
               s2 += sx * sx;
               const double sy = xi[1] - xj[1] - ny * ly;

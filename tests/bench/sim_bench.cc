@@ -59,10 +59,9 @@ const sim::io::ResumeState& prepared(int d, int n, double p_tilde) {
   return cache.emplace(key, sink.checkpoints.front()).first->second;
 }
 
+// A System (FIRE scene) at the prepared packing of (D, n, p~).
 template <int D>
-void BM_Forces(benchmark::State& state) {
-  const int n = static_cast<int>(state.range(0));
-  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+sim::System<D> prepared_system(int n, double p_tilde) {
   const auto& ck = prepared(D, n, p_tilde);
   auto spec = bench_scene(D, n, p_tilde, "fire", false, 0);
   sim::io::Snapshot snap;
@@ -71,7 +70,14 @@ void BM_Forces(benchmark::State& state) {
   snap.strain = ck.strain;
   snap.position = ck.position;
   snap.diameter = sim::bidisperse_diameters(n, 1.4);
-  auto system = sim::make_system<D>(spec, sim::io::to_configuration<D>(snap));
+  return sim::make_system<D>(spec, sim::io::to_configuration<D>(snap));
+}
+
+template <int D>
+void BM_Forces(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  auto system = prepared_system<D>(n, p_tilde);
   for (auto _ : state) {
     benchmark::DoNotOptimize(system.evaluate_forces());
   }
@@ -86,15 +92,7 @@ template <int D>
 void BM_NeighborBuild(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
-  const auto& ck = prepared(D, n, p_tilde);
-  auto spec = bench_scene(D, n, p_tilde, "fire", false, 0);
-  sim::io::Snapshot snap;
-  snap.dimension = D;
-  snap.box_lengths = ck.box_lengths;
-  snap.strain = ck.strain;
-  snap.position = ck.position;
-  snap.diameter = sim::bidisperse_diameters(n, 1.4);
-  auto system = sim::make_system<D>(spec, sim::io::to_configuration<D>(snap));
+  auto system = prepared_system<D>(n, p_tilde);
   for (auto _ : state) {
     system.list.build(system.config);
     benchmark::DoNotOptimize(system.list.interior().data());

@@ -203,6 +203,30 @@ double largest_difference(const System<D>& a, const System<D>& b) {
   return worst;
 }
 
+// Shears two copies of `packing` by `steps` strain steps of `step`, relaxing one with params_a
+// and ws_a, the other with params_b and ws_b, to kTightForceTol: both must converge at every
+// step and stay within same_minimum_tol of each other.
+template <int D>
+void shear_side_by_side(const Configuration<D>& packing, int steps, double step,
+                        const NewtonParams& params_a, NewtonWorkspace<D>& ws_a,
+                        const NewtonParams& params_b, NewtonWorkspace<D>& ws_b,
+                        double same_minimum_tol) {
+  System<D> a = system_of(packing);
+  System<D> b = system_of(packing);
+  for (int k = 1; k <= steps; ++k) {
+    a.config.shear_affine(step, k * step);
+    b.config.shear_affine(step, k * step);
+    a.note_moved(step * a.config.box.lengths()[1]);
+    b.note_moved(step * b.config.box.lengths()[1]);
+    const RelaxResult ra = newton_relax(a, params_a, kTightForceTol, 1000000, &ws_a);
+    const RelaxResult rb = newton_relax(b, params_b, kTightForceTol, 1000000, &ws_b);
+    ASSERT_TRUE(ra.converged) << "step " << k << ": " << ra.reason;
+    ASSERT_TRUE(rb.converged) << "step " << k << ": " << rb.reason;
+    ASSERT_LT(rb.max_force, kTightForceTol);
+    ASSERT_LT(largest_difference(a, b), same_minimum_tol) << "step " << k;
+  }
+}
+
 // A workspace kept from the relaxation of a packing serves the next strain step as the
 // preconditioner of PCG (no new factorisation), and finds the minimum a fresh workspace finds.
 // After reset() the path is the fresh one, bit for bit.
@@ -267,19 +291,8 @@ TYPED_TEST(Newton, CorrectedFactorisationServesAcrossContactChanges) {
   corrected.correction_cost_ratio = 0.0;
   NewtonWorkspace<D> ws_plain;
   NewtonWorkspace<D> ws_corrected;
-  System<D> a = system_of(packing);
-  System<D> b = system_of(packing);
-  for (int step = 1; step <= kSteps; ++step) {
-    a.config.shear_affine(kStep, step * kStep);
-    b.config.shear_affine(kStep, step * kStep);
-    a.note_moved(kStep * a.config.box.lengths()[1]);
-    b.note_moved(kStep * b.config.box.lengths()[1]);
-    const RelaxResult ra = newton_relax(a, plain, kTightForceTol, 1000000, &ws_plain);
-    const RelaxResult rb = newton_relax(b, corrected, kTightForceTol, 1000000, &ws_corrected);
-    ASSERT_TRUE(ra.converged) << "step " << step << ": " << ra.reason;
-    ASSERT_TRUE(rb.converged) << "step " << step << ": " << rb.reason;
-    ASSERT_LT(largest_difference(a, b), kSameMinimumTol) << "step " << step;
-  }
+  ASSERT_NO_FATAL_FAILURE(shear_side_by_side(packing, kSteps, kStep, plain, ws_plain, corrected,
+                                             ws_corrected, kSameMinimumTol));
   EXPECT_EQ(ws_plain.correction_columns, 0);
   EXPECT_GT(ws_corrected.correction_columns, 0) << "no contact changed: the test tests nothing";
   EXPECT_LE(ws_corrected.factorizations, ws_plain.factorizations);
@@ -310,20 +323,8 @@ TYPED_TEST(Newton, ChordStepsReachTheSameMinima) {
   ASSERT_GT(chord.chord_ratio, 0.0);
   NewtonWorkspace<D> ws_plain;
   NewtonWorkspace<D> ws_chord;
-  System<D> a = system_of(packing);
-  System<D> b = system_of(packing);
-  for (int step = 1; step <= kSteps; ++step) {
-    a.config.shear_affine(kStep, step * kStep);
-    b.config.shear_affine(kStep, step * kStep);
-    a.note_moved(kStep * a.config.box.lengths()[1]);
-    b.note_moved(kStep * b.config.box.lengths()[1]);
-    const RelaxResult ra = newton_relax(a, plain, kTightForceTol, 1000000, &ws_plain);
-    const RelaxResult rb = newton_relax(b, chord, kTightForceTol, 1000000, &ws_chord);
-    ASSERT_TRUE(ra.converged) << "step " << step << ": " << ra.reason;
-    ASSERT_TRUE(rb.converged) << "step " << step << ": " << rb.reason;
-    ASSERT_LT(rb.max_force, kTightForceTol);
-    ASSERT_LT(largest_difference(a, b), kSameMinimumTol) << "step " << step;
-  }
+  ASSERT_NO_FATAL_FAILURE(shear_side_by_side(packing, kSteps, kStep, plain, ws_plain, chord,
+                                             ws_chord, kSameMinimumTol));
   EXPECT_EQ(ws_plain.chord_steps, 0);
   EXPECT_GT(ws_chord.chord_steps, 0) << "no chord step was taken: the test tests nothing";
   // Each step without a chord assembles H once; the chord run must not assemble more often.
