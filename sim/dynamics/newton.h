@@ -114,7 +114,7 @@ struct NewtonParams {
   // NOTE: the second Newton step of a strain step is usually such a step (from ~1e-8 to below
   // force_tol). Together with the per-particle stop of PCG, measured on 3D N = 512,
   // p~ = 0.05 (100 strain steps, two packings, matched tolerance 6.25e-9): PCG iterations
-  // 572 -> 512 and 516 -> 450, H not assembled again in 71 of 185 steps (first packing), CPU time
+  // 572 -> 512 and 516 -> 450, H not assembled again in 71 of 187 steps (first packing), CPU time
   // about 0.9x (docs/benchmarks.md).
   double chord_ratio = 1e-2;
   int max_pcg_iterations = 20;
@@ -169,7 +169,8 @@ struct NewtonWorkspace {
   long long lbfgs_relaxations = 0;   // fallbacks crossed by L-BFGS
   long long pcg_solves = 0;          // steps solved by preconditioned conjugate gradients
   long long pcg_iterations = 0;      // their iterations (one preconditioner solve each)
-  long long pcg_failures = 0;        // PCG solves that gave up (then H was refactorised)
+  long long pcg_failures = 0;        // PCG solves that gave up (then H was refactorised, or
+                                     // for a chord step assembled again)
   long long correction_columns = 0;  // columns added to the correction (one solve each)
   long long chord_steps = 0;         // accepted steps with the H of the previous step's start
   // Flops of the kept factorisation over those of one PCG iteration with it (set with it).

@@ -59,7 +59,10 @@ const sim::io::ResumeState& prepared(int d, int n, double p_tilde) {
   return cache.emplace(key, sink.checkpoints.front()).first->second;
 }
 
-// A System (FIRE scene) at the prepared packing of (D, n, p~).
+// The p~ of a benchmark's second argument: 0 for 0.05, 1 for 1e-3.
+double p_tilde_arg(const benchmark::State& state) { return state.range(1) == 0 ? 0.05 : 1e-3; }
+
+// A System at the prepared packing of (D, n, p~) (the scene's method does not enter it).
 template <int D>
 sim::System<D> prepared_system(int n, double p_tilde) {
   const auto& ck = prepared(D, n, p_tilde);
@@ -76,7 +79,7 @@ sim::System<D> prepared_system(int n, double p_tilde) {
 template <int D>
 void BM_Forces(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
-  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  const double p_tilde = p_tilde_arg(state);
   auto system = prepared_system<D>(n, p_tilde);
   for (auto _ : state) {
     benchmark::DoNotOptimize(system.evaluate_forces());
@@ -91,7 +94,7 @@ void BM_Forces(benchmark::State& state) {
 template <int D>
 void BM_NeighborBuild(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
-  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  const double p_tilde = p_tilde_arg(state);
   auto system = prepared_system<D>(n, p_tilde);
   for (auto _ : state) {
     system.list.build(system.config);
@@ -121,7 +124,7 @@ void time_strain_steps(benchmark::State& state, const sim::io::SceneSpec& spec,
 template <int D>
 void BM_StrainStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
-  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  const double p_tilde = p_tilde_arg(state);
   const std::string method = kMethods[state.range(2)];
   const bool contacts = state.range(3) != 0;
   // The paper's damped dynamics needs 10-100x the force evaluations of FIRE: fewer steps.
@@ -138,17 +141,9 @@ void BM_StrainStep(benchmark::State& state) {
 template <int D>
 void BM_NewtonAlgebra(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
-  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  const double p_tilde = p_tilde_arg(state);
   const int part = static_cast<int>(state.range(2));
-  const auto& ck = prepared(D, n, p_tilde);
-  auto spec = bench_scene(D, n, p_tilde, "newton", false, 0);
-  sim::io::Snapshot snap;
-  snap.dimension = D;
-  snap.box_lengths = ck.box_lengths;
-  snap.strain = ck.strain;
-  snap.position = ck.position;
-  snap.diameter = sim::bidisperse_diameters(n, 1.4);
-  auto system = sim::make_system<D>(spec, sim::io::to_configuration<D>(snap));
+  auto system = prepared_system<D>(n, p_tilde);
   sim::NewtonWorkspace<D> ws;
   ws.hessian.assemble(system.config, system.list, 1.0, 1e-10, true);
   ws.factor.analyze(ws.hessian.lower());
@@ -184,7 +179,7 @@ void BM_NewtonAlgebra(benchmark::State& state) {
 template <int D>
 void BM_StrainStepMatched(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
-  const double p_tilde = state.range(1) == 0 ? 0.05 : 1e-3;
+  const double p_tilde = p_tilde_arg(state);
   const std::string method = state.range(2) == 0 ? "fire" : "newton";
   const std::int64_t kSteps = 20;
   const auto& ck = prepared(D, n, p_tilde);
