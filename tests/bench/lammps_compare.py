@@ -9,7 +9,10 @@ the same strain steps by
   - LAMMPS (the shared in.aqs2d / in.aqs3d with -var from_data 1): CG and FIRE,
   - yieldscale simulate --from: FIRE with the predictor (default), without it, and at the
     default tolerance,
-each repeated; a run of 0 steps of each program gives the start-up cost to subtract.
+each repeated; a run of 0 steps of each program gives the start-up cost to subtract. Further
+packings of each case (--packings, seeds 2..K) are sheared the same way by LAMMPS CG and FIRE
+and yieldscale FIRE and Newton at the matched tolerance: after the first plastic event the cost
+depends on the packing's path.
 
 Tolerances. LAMMPS stops when the 2-norm of the whole force vector is below ftol (absolute);
 yieldscale when the largest per-particle force is below force_tol * p (D_s = 1). Since
@@ -112,10 +115,10 @@ class Runner:
         return res
 
 
-def prepare_case(r, d, n, p):
+def prepare_case(r, d, n, p, seed=1):
     ftol, force_tol = tolerances(n, p)
-    run_file = bl.prepare(r.exe, r.work, d, n, p, seed=1, force_tol=force_tol)
-    prefix = os.path.join(r.work, f"prep-d{d}-N{n}-p{p:g}")
+    run_file = bl.prepare(r.exe, r.work, d, n, p, seed=seed, force_tol=force_tol)
+    prefix = os.path.join(r.work, f"prep-d{d}-N{n}-p{p:g}" + (f"-s{seed}" if seed != 1 else ""))
     bl.run_timed([r.exe, "export", run_file, "--step", "0", "--out", prefix,
                   "--format", "lammps"], what="yieldscale export")
     data = prefix + "-atomic.data"
@@ -129,7 +132,57 @@ def prepare_case(r, d, n, p):
     return data, ftol, force_tol, info
 
 
-def measure_case(r, d, n, p, steps, repeats):  # noqa: C901
+PACKING_VARIANTS = ("lmp_cg", "lmp_fire", "ys", "ys_newton")
+
+
+def measure_packing(r, d, n, p, steps, repeats, seed):
+    """Another packing of a case (prepared with `seed`): CPU ms per strain step (medians over
+    repeats, start-up subtracted) and force evaluations per step of the two LAMMPS minimizers
+    and yieldscale's two methods at the matched tolerance."""
+    data, ftol, force_tol, _ = prepare_case(r, d, n, p, seed)
+    tag = f"d{d}N{n}p{p:g}s{seed}"
+    fire_sets = [f"relax.force_tol={force_tol!r}"]
+    sets = {"ys": fire_sets, "ys_newton": fire_sets + ["relax.method=newton"]}
+    cpu = {k: [] for k in PACKING_VARIANTS}
+    evals = {}
+    base = {"lmp": [], "ys": []}
+    for rep in range(repeats):
+        bl.log(f"  {case_name(d, n, p)}, packing {seed}: repeat {rep + 1}/{repeats}")
+        base["lmp"].append(r.lammps(d, data, p, 0, ftol, "cg", f"{tag}-base")["cpu"])
+        base["ys"].append(r.yieldscale(d, data, p, 0, fire_sets, f"{tag}-base")["cpu"])
+        for key, style in (("lmp_cg", "cg"), ("lmp_fire", "fire")):
+            x = r.lammps(d, data, p, steps, ftol, style, f"{tag}-{style}")
+            cpu[key].append(x["cpu"])
+            lg = x["log"]
+            evals[key] = (lg["evaluations"] + 2 * lg["minimizations"]) / steps
+        for key in ("ys", "ys_newton"):
+            x = r.yieldscale(d, data, p, steps, sets[key], f"{tag}-{key}")
+            cpu[key].append(x["cpu"])
+            evals[key] = float(x["series"]["force_evaluations"][1:].mean())
+    for f in os.listdir(r.work):
+        if f.startswith(tag + "-"):
+            os.remove(os.path.join(r.work, f))
+    b = {k: bl.median(v) for k, v in base.items()}
+    cpu_ms = {k: bl.median([(c - b["lmp" if k.startswith("lmp") else "ys"]) / steps * 1e3
+                            for c in v]) for k, v in cpu.items()}
+    return {"seed": seed, "cpu_ms": cpu_ms, "evals": evals}
+
+
+def packing_ratio(q):
+    """The faster LAMMPS minimizer over yieldscale's faster method, for one packing."""
+    c = q["cpu_ms"]
+    return min(c["lmp_cg"], c["lmp_fire"]) / min(c["ys"], c["ys_newton"])
+
+
+def case_packings(c):
+    """The case's packings as measure_packing() gives them, the main packing (seed 1) first."""
+    v = c["variants"]
+    first = {"seed": 1, "cpu_ms": {k: v[k]["cpu_ms"] for k in PACKING_VARIANTS},
+             "evals": {k: v[k]["evals"] for k in PACKING_VARIANTS}}
+    return [first] + list(c.get("packings", []))
+
+
+def measure_case(r, d, n, p, steps, repeats, packings=1):  # noqa: C901
     data, ftol, force_tol, info = prepare_case(r, d, n, p)
     tag = f"d{d}N{n}p{p:g}"
     ys_sets = {
@@ -221,6 +274,8 @@ def measure_case(r, d, n, p, steps, repeats):  # noqa: C901
         out["variants"][key] = v
     out["mu_checks"] = mu_checks(out["variants"])
     out["mu_tight"] = tight
+    out["packings"] = [measure_packing(r, d, n, p, steps, repeats, seed)
+                       for seed in range(2, packings + 1)]
     return out
 
 
@@ -384,10 +439,16 @@ def summary(results):
          "are LAMMPS / that method, and the goal is "
          f"{GOAL_RATIO:g}x against the faster LAMMPS minimizer.", "",
          "| case | LAMMPS CG | LAMMPS FIRE | yieldscale FIRE | yieldscale Newton | fastest | "
-         "ratio to CG | ratio to FIRE | goal met |",
-         "|---|---|---|---|---|---|---|---|---|"]
+         "ratio to CG | ratio to FIRE | goal met | packings | ratio, median (range) | "
+         "goal met by the median |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     met = 0
+    met_median = 0
     for c in results:
+        ratios = [packing_ratio(q) for q in case_packings(c)]
+        med = bl.median(ratios)
+        ok_median = med >= GOAL_RATIO
+        met_median += ok_median
         v = c["variants"]
         best_key = min(("ys", "ys_newton"), key=lambda k: v[k]["cpu_ms"])
         best = v[best_key]["cpu_ms"]
@@ -398,10 +459,36 @@ def summary(results):
                  f"{bl.fmt(v['lmp_fire']['cpu_ms'])} | {bl.fmt(v['ys']['cpu_ms'])} | "
                  f"{bl.fmt(v['ys_newton']['cpu_ms'])} | "
                  f"{'Newton' if best_key == 'ys_newton' else 'FIRE'} | {to_cg:.1f} | "
-                 f"{to_fire:.1f} | {'yes' if ok else 'no'} |")
+                 f"{to_fire:.1f} | {'yes' if ok else 'no'} | {len(ratios)} | {med:.1f} "
+                 f"({min(ratios):.1f}-{max(ratios):.1f}) | {'yes' if ok_median else 'no'} |")
     L.append("")
-    L.append(f"Goal met in {met} of {len(results)} cases.")
+    L.append(f"Goal met in {met} of {len(results)} cases on the first packing, and by the median "
+             f"over each case's packings in {met_median} of {len(results)}. 'ratio, median "
+             "(range)' is the faster LAMMPS minimizer over yieldscale's faster method on each "
+             "packing (seeds 1 to K, the section 'Other packings'): after the first plastic "
+             "event each program's path, and so its cost, depends on the packing.")
     return "\n".join(L)
+
+
+def write_packings(w, results):
+    w("## Other packings")
+    w("")
+    w("CPU ms per strain step (medians over the repeats, start-up subtracted) and force "
+      "evaluations per step (in brackets; LAMMPS's with the 2 per `minimize` it does not "
+      "report) on each packing of each case, prepared and exported as the first one with the "
+      "seed in column 'packing', at the matched tolerance. 'ratio' is the faster LAMMPS "
+      "minimizer over yieldscale's faster method. Packing 1 is the one of every other table.")
+    w("")
+    w("| case | packing | LAMMPS CG | LAMMPS FIRE | yieldscale FIRE | yieldscale Newton | "
+      "ratio |")
+    w("|---|---|---|---|---|---|---|")
+    for c in results:
+        for q in case_packings(c):
+            cells = " | ".join(f"{bl.fmt(q['cpu_ms'][k])} ({q['evals'][k]:.0f})"
+                               for k in PACKING_VARIANTS)
+            w(f"| {case_name(c['d'], c['N'], c['p'])} | {q['seed']} | {cells} | "
+              f"{packing_ratio(q):.1f} |")
+    w("")
 
 
 def write_split(w, results):
@@ -435,9 +522,11 @@ def write_report(path, results, micro, ys_kernel, meta):
       f"machine is shared). yieldscale {meta['git']}, {meta['lammps']}. "
       f"Total run time {meta['runtime']:.0f} s.")
     w("")
+    k = max(len(case_packings(c)) for c in results)
+    others = "" if k == 1 else f"; the section 'Other packings' adds seeds 2-{k}"
     w("Each case: one packing prepared by yieldscale (seed 1, force_tol 6.25e-9, pressure within "
-      "1e-8 relative), exported, converted to atom_style atomic, and sheared from that same "
-      "file by both "
+      f"1e-8 relative{others}), exported, converted to atom_style atomic, and sheared from "
+      "that same file by both "
       f"programs for the same strain steps of {D_GAMMA:g} (column 'steps') at fixed pressure "
       "(rescale when |p/P - 1| > 0.5%). LAMMPS: `../shared/lammps/in.aqs2d` / `in.aqs3d` with "
       f"`-var from_data 1`, CG (quadratic line search) or FIRE (dt {FIRE_DT:g}). yieldscale: "
@@ -465,6 +554,7 @@ def write_report(path, results, micro, ys_kernel, meta):
     w("")
     w(summary(results))
     w("")
+    write_packings(w, results)
     w("## Every variant")
     w("")
     w("| case | steps | program | ftol / force_tol | force evals per step | CPU ms per step | "
@@ -869,6 +959,8 @@ def main():
     ap.add_argument("--lmp", default="lmp")
     ap.add_argument("--steps", type=int, help="strain steps of every case (default: per case)")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--packings", type=int, default=3,
+                    help="packings per case (seeds 1..K; the detailed tables are seed 1's)")
     ap.add_argument("--micro-steps", type=int, default=5000)
     ap.add_argument("--micro-repeats", type=int, default=5)
     ap.add_argument("--cases", help="comma-separated indices into the case list (testing)")
@@ -890,6 +982,8 @@ def main():
         return
     if not args.work:
         ap.error("--work is required")
+    if args.packings < 1:
+        ap.error("--packings must be at least 1")
     t_start = time.time()
     load_start = bl.load_average()
     r = Runner(args)
@@ -910,7 +1004,8 @@ def main():
     results = []
     for d, n, p, steps in cases:
         bl.log(f"case {case_name(d, n, p)}")
-        results.append(measure_case(r, d, n, p, args.steps or steps, args.repeats))
+        results.append(measure_case(r, d, n, p, args.steps or steps, args.repeats,
+                                    args.packings))
     bl.log("pair-loop micro benchmark")
     micro = {}
     for d, n in ((2, 1024), (3, 512)):
