@@ -135,6 +135,27 @@ def prepare_case(r, d, n, p, seed=1):
 PACKING_VARIANTS = ("lmp_cg", "lmp_fire", "ys", "ys_newton")
 
 
+def lammps_evals_per_step(log, steps):
+    """LAMMPS's force evaluations per strain step: each minimize also evaluates once in its
+    setup and once when it stops (Min::setup, Min::run), outside the count it reports."""
+    return (log["evaluations"] + 2 * log["minimizations"]) / steps
+
+
+def check_repeats_agree(runs, what):
+    """yieldscale is deterministic: every repeat of a run must give the same stress ratios."""
+    mu = runs[0]["series"]["stress_ratio"]
+    for x in runs[1:]:
+        if not (x["series"]["stress_ratio"] == mu).all():
+            raise bl.BenchError(f"yieldscale {what}: repeats differ")
+
+
+def remove_outputs(work, tag):
+    """The LAMMPS outputs of one case or packing (files named TAG-...)."""
+    for f in os.listdir(work):
+        if f.startswith(tag + "-"):
+            os.remove(os.path.join(work, f))
+
+
 def measure_packing(r, d, n, p, steps, repeats, seed):
     """Another packing of a case (prepared with `seed`): CPU ms per strain step (medians over
     repeats, start-up subtracted) and force evaluations per step of the two LAMMPS minimizers
@@ -145,6 +166,7 @@ def measure_packing(r, d, n, p, steps, repeats, seed):
     sets = {"ys": fire_sets, "ys_newton": fire_sets + ["relax.method=newton"]}
     cpu = {k: [] for k in PACKING_VARIANTS}
     evals = {}
+    ys_runs = {"ys": [], "ys_newton": []}
     base = {"lmp": [], "ys": []}
     for rep in range(repeats):
         bl.log(f"  {case_name(d, n, p)}, packing {seed}: repeat {rep + 1}/{repeats}")
@@ -153,15 +175,15 @@ def measure_packing(r, d, n, p, steps, repeats, seed):
         for key, style in (("lmp_cg", "cg"), ("lmp_fire", "fire")):
             x = r.lammps(d, data, p, steps, ftol, style, f"{tag}-{style}")
             cpu[key].append(x["cpu"])
-            lg = x["log"]
-            evals[key] = (lg["evaluations"] + 2 * lg["minimizations"]) / steps
-        for key in ("ys", "ys_newton"):
+            evals[key] = lammps_evals_per_step(x["log"], steps)
+        for key in ys_runs:
             x = r.yieldscale(d, data, p, steps, sets[key], f"{tag}-{key}")
             cpu[key].append(x["cpu"])
-            evals[key] = float(x["series"]["force_evaluations"][1:].mean())
-    for f in os.listdir(r.work):
-        if f.startswith(tag + "-"):
-            os.remove(os.path.join(r.work, f))
+            ys_runs[key].append(x)
+    for key, runs in ys_runs.items():
+        check_repeats_agree(runs, f"{key} {tag}")
+        evals[key] = float(runs[0]["series"]["force_evaluations"][1:].mean())
+    remove_outputs(r.work, tag)
     b = {k: bl.median(v) for k, v in base.items()}
     cpu_ms = {k: bl.median([(c - b["lmp" if k.startswith("lmp") else "ys"]) / steps * 1e3
                             for c in v]) for k, v in cpu.items()}
@@ -219,9 +241,7 @@ def measure_case(r, d, n, p, steps, repeats, packings=1):  # noqa: C901
                           pairs=[("ys", "lmp_cg")])["ys:lmp_cg"]
         tight["steps"] = nt
         tight["lmp_rescales"] = float(lt["steps"]["nrescale_cumulative"][-1])
-    for f in os.listdir(r.work):   # LAMMPS outputs of this case
-        if f.startswith(tag + "-"):
-            os.remove(os.path.join(r.work, f))
+    remove_outputs(r.work, tag)
 
     b_cpu = {k: bl.median([x["cpu"] for x in v]) for k, v in base.items()}
     b_wall = {k: bl.median([x["wall"] for x in v]) for k, v in base.items()}
@@ -237,9 +257,7 @@ def measure_case(r, d, n, p, steps, repeats, packings=1):  # noqa: C901
             lg = rs[0]["log"]
             v = {"mu": rs[0]["steps"]["mu"], "p": rs[0]["steps"]["press"],
                  "evals_reported": lg["evaluations"] / steps,
-                 # each minimize also evaluates once in its setup and once when it stops
-                 # (Min::setup, Min::run), outside the count it reports
-                 "evals": (lg["evaluations"] + 2 * lg["minimizations"]) / steps,
+                 "evals": lammps_evals_per_step(lg, steps),
                  "iterations": lg["iterations"] / steps,
                  "minimizations": lg["minimizations"] / steps,
                  "neighbor_builds": (lg["neighbor_builds"] + lg["minimizations"]) / steps,
@@ -263,10 +281,7 @@ def measure_case(r, d, n, p, steps, repeats, packings=1):  # noqa: C901
                  "iterations": float(s["relax_iterations"][1:].mean()),
                  "max_force": float(s["max_force"][1:].max()),
                  "step_evals": [float(e) for e in s["force_evaluations"][1:]]}
-            # every repeat must give the same numbers (yieldscale is deterministic)
-            for x in rs[1:]:
-                if not (x["series"]["stress_ratio"] == s["stress_ratio"]).all():
-                    raise bl.BenchError(f"yieldscale {key} {tag}: repeats differ")
+            check_repeats_agree(rs, f"{key} {tag}")
         v["cpu_ms"] = bl.median(cpu)
         v["cpu_ms_all"] = cpu
         v["wall_ms"] = bl.median(wall)
@@ -523,7 +538,8 @@ def write_report(path, results, micro, ys_kernel, meta):
       f"Total run time {meta['runtime']:.0f} s.")
     w("")
     k = max(len(case_packings(c)) for c in results)
-    others = "" if k == 1 else f"; the section 'Other packings' adds seeds 2-{k}"
+    others = ("" if k == 1 else "; the section 'Other packings' adds seed"
+              + (" 2" if k == 2 else f"s 2-{k}"))
     w("Each case: one packing prepared by yieldscale (seed 1, force_tol 6.25e-9, pressure within "
       f"1e-8 relative{others}), exported, converted to atom_style atomic, and sheared from "
       "that same file by both "
