@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <type_traits>
 
 namespace sim {
 
@@ -33,62 +35,51 @@ double sum4(std::size_t count, Op op) {
   return (s0 + s1) + (s2 + s3);
 }
 
-// The passes of the two-loop recursion. Each makes its update of d, then returns w.d in sum4's
-// four partial sums (the same additions in the same order, so the same bits), written out on
-// arrays declared not to overlap, in functions of their own: with restrict the compiler keeps
-// two partial sums in one SIMD register, where with possible overlap it kept the loops scalar
-// (and it did too through sum4's lambda, or when the pass was inlined into its caller).
-enum class Pass {
-  kDot,       // w.v, d untouched
-  kFirst,     // d = src - a v (src distinct from d)
-  kSubtract,  // d = d - a v
-  kScale,     // d = a d
-  kAdd,       // d = d + a v
-  kNegAdd,    // d = -(d + a v)
-};
+// Two doubles in one SIMD register (GCC's and Clang's vector extension: SSE2 on x86-64, NEON
+// on AArch64), loaded and stored unaligned. The passes below keep their sums in the two lanes,
+// even and odd indices, and add the lanes at the end: a fixed order of additions.
+using Pair = double __attribute__((vector_size(16)));
 
-// The update of pass P at index i.
-template <Pass P>
-inline void pass_element(double* d, const double* src, double a, const double* v, std::size_t i) {
-  if constexpr (P == Pass::kFirst) d[i] = src[i] - a * v[i];
-  if constexpr (P == Pass::kSubtract) d[i] = d[i] - a * v[i];
-  if constexpr (P == Pass::kScale) d[i] *= a;
-  if constexpr (P == Pass::kAdd) d[i] = d[i] + a * v[i];
-  if constexpr (P == Pass::kNegAdd) d[i] = -(d[i] + a * v[i]);
+inline Pair load(const double* p) {
+  Pair v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
 }
 
-template <Pass P>
-[[gnu::noinline]] double pass(double* __restrict d, const double* __restrict src, double a,
-                              const double* __restrict v, const double* __restrict w,
-                              std::size_t n) {
-  auto update = [&](std::size_t i) { pass_element<P>(d, src, a, v, i); };
-  auto term = [&](std::size_t i) {
-    if constexpr (P == Pass::kDot) {
-      return v[i] * w[i];
-    } else {
-      return w[i] * d[i];
-    }
-  };
-  double sum[4] = {0.0, 0.0, 0.0, 0.0};
-  std::size_t k = 0;
-  for (; k + 4 <= n; k += 4) {
-    for (std::size_t l = 0; l < 4; ++l) {
-      update(k + l);
-      sum[l] += term(k + l);
-    }
+inline void store(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
+
+// Values per step of the passes that also reduce over particles: whole particles, so that
+// |v_i|^2 comes from the registers the pass holds (one particle per Pair in 2D, two particles in
+// three Pairs in 3D).
+template <int D>
+constexpr std::size_t kPairsPerStep = D == 2 ? 1 : 3;
+
+// The largest |v_i|^2 of the particles whose values are in sq (v squared), kPairsPerStep<D>
+// Pairs, folded into m2.
+template <int D>
+inline double fold_largest(const Pair* sq, double m2) {
+  static_assert(D == 2 || D == 3);
+  if constexpr (D == 2) {
+    const double p = sq[0][0] + sq[0][1];
+    return p > m2 ? p : m2;
+  } else {
+    const double p0 = (sq[0][0] + sq[0][1]) + sq[1][0];
+    const double p1 = (sq[1][1] + sq[2][0]) + sq[2][1];
+    m2 = p0 > m2 ? p0 : m2;
+    return p1 > m2 ? p1 : m2;
   }
-  for (; k < n; ++k) {
-    update(k);
-    sum[0] += term(k);
-  }
-  return (sum[0] + sum[1]) + (sum[2] + sum[3]);
 }
 
-// The update of a pass alone (the last pass of each loop needs no dot product).
-template <Pass P>
-[[gnu::noinline]] void pass_update(double* __restrict d, const double* __restrict src, double a,
-                                   const double* __restrict v, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) pass_element<P>(d, src, a, v, i);
+// The largest |v_i|^2 over the particles' D-vectors v_i, particles [first, last).
+template <int D>
+double largest_squared(const double* __restrict v, std::size_t first, std::size_t last) {
+  double m2 = 0.0;
+  for (std::size_t i = first; i < last; ++i) {
+    double v2 = 0.0;
+    for (int c = 0; c < D; ++c) v2 += v[D * i + c] * v[D * i + c];
+    m2 = v2 > m2 ? v2 : m2;
+  }
+  return m2;
 }
 
 // x += c d over n values.
@@ -97,137 +88,271 @@ template <Pass P>
   for (std::size_t k = 0; k < n; ++k) x[k] += c * d[k];
 }
 
-// g.d over the particles' D-vectors in sum4's partial sums, and the largest |d_i|^2.
-template <int D>
-[[gnu::noinline]] double pass_slope(const double* __restrict g, const double* __restrict d,
-                                    std::size_t particles, double& largest2) {
-  double m2 = 0.0;
-  const double slope = sum4(particles, [&](std::size_t i) {
-    double gd = 0.0;
-    double d2 = 0.0;
-    for (int c = 0; c < D; ++c) {
-      const std::size_t k = D * i + c;
-      gd += g[k] * d[k];
-      d2 += d[k] * d[k];
-    }
-    m2 = std::max(m2, d2);
-    return gd;
-  });
-  largest2 = m2;
-  return slope;
-}
-
 // After a step of `applied` along d, with the new forces f: s = applied d, y = g_new - g and
-// g = g_new = -f; returns s.y, and sets y.y and the largest |f_i|^2.
+// g = g_new = -f over the n = D N values; returns s.y, and sets y.y and the largest |f_i|^2.
 template <int D>
 [[gnu::noinline]] double pass_pair(double* __restrict s, double* __restrict y, double* __restrict g,
                                    const double* __restrict d, const double* __restrict f,
-                                   double applied, std::size_t particles, double& yy_out,
-                                   double& f2_out) {
-  double yy = 0.0;
-  double yy_odd = 0.0;
+                                   double applied, std::size_t n, double& yy_out, double& f2_out) {
+  constexpr std::size_t kPairs = kPairsPerStep<D>;
+  const Pair c = {applied, applied};
+  Pair sy = {0.0, 0.0};
+  Pair yy = {0.0, 0.0};
   double f2 = 0.0;
-  const double sy = sum4(particles, [&](std::size_t i) {
-    double sy_i = 0.0;
-    double yy_i = 0.0;
-    double f2_i = 0.0;
-    for (int c = 0; c < D; ++c) {
-      const std::size_t k = D * i + c;
-      const double g_new = -f[k];
-      const double sk = applied * d[k];
-      const double yk = g_new - g[k];
-      s[k] = sk;
-      y[k] = yk;
-      sy_i += sk * yk;
-      yy_i += yk * yk;
-      f2_i += g_new * g_new;
-      g[k] = g_new;
+  std::size_t k = 0;
+  for (; k + 2 * kPairs <= n; k += 2 * kPairs) {
+    Pair sq[kPairs];
+    for (std::size_t l = 0; l < kPairs; ++l) {
+      const std::size_t kl = k + 2 * l;
+      const Pair g_new = -load(f + kl);
+      const Pair sk = c * load(d + kl);
+      const Pair yk = g_new - load(g + kl);
+      store(s + kl, sk);
+      store(y + kl, yk);
+      store(g + kl, g_new);
+      sy += sk * yk;
+      yy += yk * yk;
+      sq[l] = g_new * g_new;
     }
-    ((i & 1) ? yy_odd : yy) += yy_i;
-    f2 = std::max(f2, f2_i);
-    return sy_i;
-  });
-  yy_out = yy + yy_odd;
-  f2_out = f2;
-  return sy;
+    f2 = fold_largest<D>(sq, f2);
+  }
+  double sy_sum = sy[0] + sy[1];
+  double yy_sum = yy[0] + yy[1];
+  for (; k < n; ++k) {
+    const double g_new = -f[k];
+    const double sk = applied * d[k];
+    const double yk = g_new - g[k];
+    s[k] = sk;
+    y[k] = yk;
+    g[k] = g_new;
+    sy_sum += sk * yk;
+    yy_sum += yk * yk;
+  }
+  const double rest = largest_squared<D>(g, (n / D) - (n / D) % 2, n / D);
+  yy_out = yy_sum;
+  f2_out = rest > f2 ? rest : f2;
+  return sy_sum;
+}
+
+// s_a.g and y_a.g for the K stored columns (s + offset[a], y + offset[a]).
+template <int K>
+[[gnu::noinline]] void pass_dots(const double* __restrict s, const double* __restrict y,
+                                 const std::size_t* offset, const double* __restrict g,
+                                 std::size_t n, double* sg, double* yg) {
+  const double* sa[K];
+  const double* ya[K];
+  Pair ps[K];
+  Pair qs[K];
+  for (int a = 0; a < K; ++a) {
+    sa[a] = s + offset[a];
+    ya[a] = y + offset[a];
+    ps[a] = Pair{0.0, 0.0};
+    qs[a] = Pair{0.0, 0.0};
+  }
+  std::size_t k = 0;
+  for (; k + 2 <= n; k += 2) {
+    const Pair gk = load(g + k);
+    for (int a = 0; a < K; ++a) {
+      ps[a] += load(sa[a] + k) * gk;
+      qs[a] += load(ya[a] + k) * gk;
+    }
+  }
+  for (int a = 0; a < K; ++a) {
+    double p = ps[a][0] + ps[a][1];
+    double q = qs[a][0] + qs[a][1];
+    if (k < n) {
+      p += sa[a][k] * g[k];
+      q += ya[a][k] * g[k];
+    }
+    sg[a] = p;
+    yg[a] = q;
+  }
+}
+
+// d = cg g + sum_a (cs_a s_a + cy_a y_a) over the K stored columns; returns g.d and sets
+// largest2 to the largest |d_i|^2.
+template <int D, int K>
+[[gnu::noinline]] double pass_combine(const double* __restrict s, const double* __restrict y,
+                                      const std::size_t* offset, const double* cs, const double* cy,
+                                      double cg, const double* __restrict g, double* __restrict d,
+                                      std::size_t n, double& largest2) {
+  constexpr std::size_t kPairs = kPairsPerStep<D>;
+  const double* sa[K];
+  const double* ya[K];
+  Pair ca[K];
+  Pair cb[K];
+  for (int a = 0; a < K; ++a) {
+    sa[a] = s + offset[a];
+    ya[a] = y + offset[a];
+    ca[a] = Pair{cs[a], cs[a]};
+    cb[a] = Pair{cy[a], cy[a]};
+  }
+  const Pair c = {cg, cg};
+  Pair slope = {0.0, 0.0};
+  double m2 = 0.0;
+  std::size_t k = 0;
+  for (; k + 2 * kPairs <= n; k += 2 * kPairs) {
+    Pair sq[kPairs];
+    for (std::size_t l = 0; l < kPairs; ++l) {
+      const std::size_t kl = k + 2 * l;
+      const Pair gk = load(g + kl);
+      Pair v = c * gk;
+      for (int a = 0; a < K; ++a) v += ca[a] * load(sa[a] + kl) + cb[a] * load(ya[a] + kl);
+      store(d + kl, v);
+      slope += gk * v;
+      sq[l] = v * v;
+    }
+    m2 = fold_largest<D>(sq, m2);
+  }
+  double result = slope[0] + slope[1];
+  for (; k < n; ++k) {
+    double v = cg * g[k];
+    for (int a = 0; a < K; ++a) v += cs[a] * sa[a][k] + cy[a] * ya[a][k];
+    d[k] = v;
+    result += g[k] * v;
+  }
+  const double rest = largest_squared<D>(d, (n / D) - (n / D) % 2, n / D);
+  largest2 = rest > m2 ? rest : m2;
+  return result;
+}
+
+// Calls f(std::integral_constant<int, K>{}) for K = k in [1, LbfgsMemory::kMaxMemory].
+template <typename F>
+void with_count(int k, F&& f) {
+  static_assert(LbfgsMemory::kMaxMemory == 8, "with_count covers 1 to kMaxMemory");
+  switch (k) {
+    case 1:
+      return f(std::integral_constant<int, 1>{});
+    case 2:
+      return f(std::integral_constant<int, 2>{});
+    case 3:
+      return f(std::integral_constant<int, 3>{});
+    case 4:
+      return f(std::integral_constant<int, 4>{});
+    case 5:
+      return f(std::integral_constant<int, 5>{});
+    case 6:
+      return f(std::integral_constant<int, 6>{});
+    case 7:
+      return f(std::integral_constant<int, 7>{});
+    default:
+      return f(std::integral_constant<int, 8>{});
+  }
 }
 
 }  // namespace
 
-void lbfgs_direction(const double* s, const double* y, const double* rho, double* a, int slots,
-                     int stored, int newest, double gamma, const double* g, double* d,
-                     std::size_t dofs) {
-  auto s_col = [&](int j) { return s + static_cast<std::size_t>(j) * dofs; };
-  auto y_col = [&](int j) { return y + static_cast<std::size_t>(j) * dofs; };
-  // Each dot product is fused with the update before it: 2 stored + 2 passes.
-  if (stored == 0) {
-    for (std::size_t k = 0; k < dofs; ++k) d[k] = -gamma * g[k];
-    return;
-  }
-  int j = newest;
-  a[j] = rho[j] * pass<Pass::kDot>(nullptr, nullptr, 0.0, s_col(j), g, dofs);
-  for (int c = 0; c < stored; ++c) {
-    const double* yj = y_col(j);
-    const double aj = a[j];
-    if (c + 1 < stored) {
-      const int older = (j + slots - 1) % slots;
-      const double* so = s_col(older);
-      const double dot = c == 0 ? pass<Pass::kFirst>(d, g, aj, yj, so, dofs)
-                                : pass<Pass::kSubtract>(d, nullptr, aj, yj, so, dofs);
-      j = older;
-      a[j] = rho[j] * dot;
-    } else if (c == 0) {
-      pass_update<Pass::kFirst>(d, g, aj, yj, dofs);
-    } else {
-      pass_update<Pass::kSubtract>(d, nullptr, aj, yj, dofs);
-    }
-  }
-  // j is the oldest pair now.
-  double b = rho[j] * pass<Pass::kScale>(d, nullptr, gamma, nullptr, y_col(j), dofs);
-  for (int c = 0; c < stored; ++c) {
-    const double* sj = s_col(j);
-    const double coefficient = a[j] - b;
-    if (c + 1 < stored) {
-      const int younger = (j + 1) % slots;
-      const double dot = pass<Pass::kAdd>(d, nullptr, coefficient, sj, y_col(younger), dofs);
-      j = younger;
-      b = rho[j] * dot;
-    } else {
-      pass_update<Pass::kNegAdd>(d, nullptr, coefficient, sj, dofs);
-    }
-  }
+void LbfgsMemory::reset(int memory, std::size_t dofs) {
+  memory_ = std::clamp(memory, 1, kMaxMemory);
+  slots_ = memory_ + 1;
+  dofs_ = dofs;
+  s_.resize(dofs * static_cast<std::size_t>(slots_));
+  y_.resize(dofs * static_cast<std::size_t>(slots_));
+  clear();
 }
 
-// NOTE: memory 4, chosen with earlier forms of this code (the evaluations with a version on Eigen
-// vectors, the times with this one before the trapezoidal line search). Force evaluations of
-// whole Newton runs (30 strain steps at p~ = 1e-3, the matched tolerance; three packings of 2D
-// N = 1024 and two of 3D N = 512), relative to memory 4 in the same run: memory 2 1.2-1.8x, 3
-// 1.2-1.5x (and one run that stalled), 6 0.86-1.27x, 8 (2D only) 1.05-1.66x. CPU time of the
-// same runs with memories 3, 4 and 6, two rounds: 4 the fastest in 7 of the 10 packing-rounds,
-// 6 in the other 3. Each stored pair adds two passes over the coordinates.
+void LbfgsMemory::push(double sy, double yy) {
+  const int slot = next_slot();
+  if (stored_ == memory_) {
+    std::copy(slot_ + 1, slot_ + stored_, slot_);
+    --stored_;
+  }
+  slot_[stored_++] = slot;
+  sy_[slot][slot] = sy;
+  yy_[slot][slot] = yy;
+  pending_ = true;
+}
+
+template <int D>
+double LbfgsMemory::direction(double gamma, const double* g, double* d, double& largest2) {
+  const int k = stored_;
+  if (k == 0) {
+    double slope = 0.0;
+    for (std::size_t i = 0; i < dofs_; ++i) {
+      d[i] = -gamma * g[i];
+      slope += g[i] * d[i];
+    }
+    largest2 = largest_squared<D>(d, 0, dofs_ / D);
+    return slope;
+  }
+  std::size_t offset[kMaxMemory];
+  for (int a = 0; a < k; ++a) offset[a] = static_cast<std::size_t>(slot_[a]) * dofs_;
+  double sg[kMaxMemory];
+  double yg[kMaxMemory];
+  with_count(k, [&](auto count) {
+    pass_dots<decltype(count)::value>(s_.data(), y_.data(), offset, g, dofs_, sg, yg);
+  });
+  if (pending_) {
+    // The newest pair's entries with the older ones: s_a.y_new = s_a.g - s_a.g_old and
+    // y_a.y_new = y_a.g - y_a.g_old.
+    const int n = slot_[k - 1];
+    for (int a = 0; a + 1 < k; ++a) {
+      const int c = slot_[a];
+      sy_[c][n] = sg[a] - sg_[c];
+      yy_[c][n] = yy_[n][c] = yg[a] - yg_[c];
+    }
+    pending_ = false;
+  }
+  for (int a = 0; a < k; ++a) {
+    sg_[slot_[a]] = sg[a];
+    yg_[slot_[a]] = yg[a];
+  }
+  // u = R^-1 S^T g, w = R^-T ((D + gamma Y^T Y) u - gamma Y^T g): d = -gamma g - S w + gamma Y u.
+  double u[kMaxMemory];
+  for (int a = k - 1; a >= 0; --a) {
+    double v = sg[a];
+    for (int b = a + 1; b < k; ++b) v -= sy_[slot_[a]][slot_[b]] * u[b];
+    u[a] = v / sy_[slot_[a]][slot_[a]];
+  }
+  double w[kMaxMemory];
+  for (int a = 0; a < k; ++a) {
+    double yyu = 0.0;
+    for (int b = 0; b < k; ++b) yyu += yy_[slot_[a]][slot_[b]] * u[b];
+    double v = sy_[slot_[a]][slot_[a]] * u[a] + gamma * (yyu - yg[a]);
+    for (int b = 0; b < a; ++b) v -= sy_[slot_[b]][slot_[a]] * w[b];
+    w[a] = v / sy_[slot_[a]][slot_[a]];
+  }
+  double cs[kMaxMemory];
+  double cy[kMaxMemory];
+  for (int a = 0; a < k; ++a) {
+    cs[a] = -w[a];
+    cy[a] = gamma * u[a];
+  }
+  double slope = 0.0;
+  with_count(k, [&](auto count) {
+    slope = pass_combine<D, decltype(count)::value>(s_.data(), y_.data(), offset, cs, cy, -gamma, g,
+                                                    d, dofs_, largest2);
+  });
+  return slope;
+}
+
+template double LbfgsMemory::direction<2>(double, const double*, double*, double&);
+template double LbfgsMemory::direction<3>(double, const double*, double*, double&);
+
+// NOTE: memory 4, chosen with the two-loop recursion (each stored pair two passes over the
+// coordinates): force evaluations of whole Newton runs (30 strain steps at p~ = 1e-3, the
+// matched tolerance; three packings of 2D N = 1024 and two of 3D N = 512), relative to memory 4
+// in the same run: memory 2 1.2-1.8x, 3 1.2-1.5x (and one run that stalled), 6 0.86-1.27x, 8
+// (2D only) 1.05-1.66x; CPU time with memories 3, 4 and 6, two rounds: 4 the fastest in 7 of the
+// 10 packing-rounds, 6 in the other 3. With the compact form a pair costs two more columns in
+// each of two passes, and memory 6 and 8 were measured again (40 strain steps of six packings
+// each of 2D N = 1024 and 3D N = 512 at p~ = 1e-3, two rounds): CPU time summed 2D 5.14 s
+// (memory 4), 5.60 s (6), 5.94 s (8), 3D 6.50, 6.32 and 6.41 s. 4 stays.
 template <int D>
 RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double force_tol,
                         long long max_iterations, LbfgsWorkspace& ws) {
   const long long evals_before = system.force_evaluations;
   const std::size_t n = system.config.position.size();
   const std::size_t dofs = D * n;
-  const int m = std::max(1, params.memory);
-  const int slots = m + 1;  // a step whose pair is not stored goes into the spare column
-  ws.s.resize(dofs * slots);
-  ws.y.resize(dofs * slots);
-  ws.rho.resize(slots);
-  ws.a.resize(slots);
+  LbfgsMemory& memory = ws.memory;
+  memory.reset(params.memory, dofs);
   ws.g.resize(dofs);
   ws.d.resize(dofs);
-  // Flat views of the coordinates (Vec<D> is D contiguous doubles). The loops below each make
-  // one pass over them: the vector work per iteration is 2 memory + 3 passes.
+  // Flat views of the coordinates (Vec<D> is D contiguous doubles). The vector work of an
+  // iteration: the direction's two passes over the stored pairs, the step, and the new pair.
   double* const x = system.config.position.data()->data();
   double* const g = ws.g.data();
   double* const d = ws.d.data();
-  double* const rho = ws.rho.data();
-  double* const a = ws.a.data();
-  auto s_col = [&](int j) { return ws.s.data() + static_cast<std::size_t>(j) * dofs; };
-  auto y_col = [&](int j) { return ws.y.data() + static_cast<std::size_t>(j) * dofs; };
   auto force = [&]() { return static_cast<const double*>(system.force.data()->data()); };
   auto take_gradient = [&]() {
     const double* f = force();
@@ -239,8 +364,6 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
   double fmax = system.max_force();
   take_gradient();
   double gamma = params.initial_gamma / stiffness;
-  int stored = 0;  // pairs in the ring, the newest at `newest`
-  int newest = 0;
   long long it = 0;
   double best = fmax;
   double best_energy = energy;
@@ -250,34 +373,29 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
     return relax_result(converged, it, fmax, system.force_evaluations - evals_before, reason);
   };
 
-  auto direction = [&]() {
-    lbfgs_direction(ws.s.data(), ws.y.data(), rho, a, slots, stored, newest, gamma, g, d, dofs);
-  };
-  // g.d and the largest |d_i|.
-  auto measure_direction = [&](double& slope, double& step_max) {
+  // The direction into d; its slope g.d and the largest |d_i|.
+  auto direction = [&](double& slope, double& step_max) {
     double m2 = 0.0;
-    slope = pass_slope<D>(g, d, n, m2);
+    slope = memory.template direction<D>(gamma, g, d, m2);
     step_max = std::sqrt(m2);
   };
 
   if (!std::isfinite(fmax)) return finish(false, "non-finite force");
   if (fmax < force_tol) return finish(true, "force below tolerance");
   for (it = 1; it <= max_iterations; ++it) {
-    direction();
     double slope = 0.0;
     double step_max = 0.0;
-    measure_direction(slope, step_max);
+    direction(slope, step_max);
     const double energy0 = energy;
     bool accepted = false;
     double applied = 0.0;
     for (int attempt = 0; attempt < 2 && !accepted; ++attempt) {
       if (attempt == 1 || !(slope < 0.0)) {
         // Not a descent direction, or its line search failed: drop the memory.
-        if (stored == 0 && attempt == 1) break;
-        stored = 0;
+        if (memory.stored() == 0 && attempt == 1) break;
+        memory.clear();
         gamma = params.initial_gamma / stiffness;
-        direction();
-        measure_direction(slope, step_max);
+        direction(slope, step_max);
       }
       if (!(slope < 0.0) || !std::isfinite(step_max)) break;
       double alpha = std::min(1.0, params.max_step / step_max);
@@ -319,20 +437,18 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
     }
     if (!accepted) return finish(false, "line search failed");
     {
-      // s = applied d, y = g_new - g, into the column after the newest; kept where s.y > 0.
-      const int slot = stored == 0 ? 0 : (newest + 1) % slots;
-      double* s = s_col(slot);
-      double* y = y_col(slot);
+      // s = applied d, y = g_new - g (g the direction's gradient, as push requires) into the
+      // memory's next columns; kept where s.y > 0.
+      double* s = memory.next_s();
+      double* y = memory.next_y();
       const double* f = force();
       double yy = 0.0;
       double f2 = 0.0;  // largest |F_i|^2
-      const double sy = pass_pair<D>(s, y, g, d, f, applied, n, yy, f2);
+      const double sy = pass_pair<D>(s, y, g, d, f, applied, dofs, yy, f2);
       fmax = std::sqrt(f2);
       if (!std::isfinite(fmax)) return finish(false, "non-finite force");
       if (sy > 0.0 && yy > 0.0) {
-        rho[slot] = 1.0 / sy;
-        newest = slot;
-        stored = std::min(stored + 1, m);
+        memory.push(sy, yy);
         gamma = sy / yy;
       }
     }

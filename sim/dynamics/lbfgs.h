@@ -1,9 +1,9 @@
 // L-BFGS energy minimisation at fixed box: Newton's way through plastic events.
 //
-// Nocedal & Wright, Numerical Optimization (2006), algorithms 7.4 and 7.5: the direction from the
-// last `memory` steps s_k and gradient changes y_k (two-loop recursion, initial inverse Hessian
-// gamma I with gamma = s.y / y.y of the last pair), a step capped so that no particle moves more
-// than max_step, and a backtracking line search on the energy (Armijo; where the energy change
+// Nocedal & Wright, Numerical Optimization (2006), algorithm 7.5: the direction from the last
+// `memory` steps s_k and gradient changes y_k (the inverse Hessian in its compact form, below,
+// over gamma I with gamma = s.y / y.y of the last pair), a step capped so that no particle moves
+// more than max_step, and a backtracking line search on the energy (Armijo; where the energy change
 // is within round-off of the energy, on its trapezoidal estimate alpha (g0 + g).d / 2 from the
 // slopes at both ends). A pair with s.y <= 0 (negative curvature along the step, as inside an
 // instability) is not stored. Where the direction is not a descent direction, or its line
@@ -12,9 +12,10 @@
 // What it is for: crossing an instability, where the Hessian is not positive definite and
 // Newton does not apply. There (2D N = 1024 and 3D N = 512 at p~ = 1e-3, the matched tolerance
 // of the LAMMPS comparison) whole Newton runs with it take 0.61x the force evaluations they took
-// with FIRE fallbacks, each evaluation with the energy (compute_forces_energy: no virial); its
-// vector work per iteration costs 0.9 of an evaluation in 2D and half of one in 3D, so the runs
-// take 0.88x the CPU time (docs/benchmarks.md).
+// with FIRE fallbacks, each evaluation with the energy (compute_forces_energy: no virial). Its
+// vector work per iteration is four passes over the coordinates (the direction's two, the step,
+// the new pair), in `perf` 0.86 of an evaluation in 2D N = 1024 and 0.49 in 3D N = 512
+// (docs/benchmarks.md).
 //
 // Stops when the largest net force is below force_tol (absolute, K D_s), after max_iterations,
 // when a line search fails even along steepest descent, or after max_stalled iterations
@@ -32,30 +33,74 @@
 namespace sim {
 
 struct LbfgsParams {
-  int memory = 4;              // NOTE: measured against 2, 3, 6 and 8: see lbfgs.cc
+  int memory = 4;              // at most LbfgsMemory::kMaxMemory; measured: see lbfgs.cc
   double max_step = 0.1;       // largest displacement of a particle per iteration, D_s
   double initial_gamma = 0.1;  // first step -gamma F / K: below 1 / (largest eigenvalue of H)
   int max_backtracks = 20;     // halvings of the step in a line search
   long long max_stalled = 1000;
 };
 
+// The L-BFGS inverse Hessian of the last pairs (s_j, y_j) over gamma I, in the compact form of
+// Byrd, Nocedal & Schnabel (Math. Program. 63, 1994, eq. 3.1): with S and Y the stored pairs as
+// columns, oldest first, R the upper triangle of S^T Y (R_ab = s_a.y_b, a <= b) and D its
+// diagonal,
+//   H = gamma I + [S  gamma Y] [[R^-T (D + gamma Y^T Y) R^-1, -R^-T], [-R^-1, 0]] [S^T; gamma Y^T],
+// the same matrix as the two-loop recursion's (Nocedal & Wright, algorithm 7.4). d = -H g is then
+// one pass over the columns for S^T g and Y^T g, a few small triangular solves, and one pass for
+// the combination: 2 passes where the recursion makes 4 per pair (docs/benchmarks.md).
+//
+// The new entries of R and Y^T Y a pair brings, s_a.y_new and y_a.y_new for the older pairs, come
+// from those passes without one of their own: y_new = g_new - g_old, so s_a.y_new = s_a.g_new -
+// s_a.g_old, the first from the next direction's pass and the second kept from the last. So a
+// pair pushed must have y = (the gradient of the next direction) - (the gradient of the last).
+class LbfgsMemory {
+ public:
+  static constexpr int kMaxMemory = 8;
+
+  // Room for `memory` pairs (at most kMaxMemory) of `dofs` values; no pair stored.
+  void reset(int memory, std::size_t dofs);
+  void clear() {
+    stored_ = 0;
+    pending_ = false;
+  }
+  int stored() const { return stored_; }
+
+  // Where the next pair's s and y are written (columns not among the stored ones).
+  double* next_s() { return s_.data() + static_cast<std::size_t>(next_slot()) * dofs_; }
+  double* next_y() { return y_.data() + static_cast<std::size_t>(next_slot()) * dofs_; }
+  // Keeps the pair written into next_s() and next_y(), with s.y > 0 and y.y; the oldest pair is
+  // dropped if the memory is full.
+  void push(double sy, double yy);
+
+  // d = -H g, H the inverse Hessian of the stored pairs over gamma I. Returns g.d and sets
+  // largest2 to the largest |d_i|^2 over the particles' D-vectors.
+  template <int D>
+  double direction(double gamma, const double* g, double* d, double& largest2);
+
+ private:
+  int next_slot() const { return stored_ == 0 ? 0 : (slot_[stored_ - 1] + 1) % slots_; }
+
+  std::size_t dofs_ = 0;
+  int memory_ = 0;
+  int slots_ = 0;  // memory + 1: the spare column takes the pair being written
+  int stored_ = 0;
+  bool pending_ = false;       // the newest pair's cross terms are still to be formed
+  int slot_[kMaxMemory] = {};  // the stored pairs' columns, oldest first
+  std::vector<double> s_;      // slots columns of dofs values each
+  std::vector<double> y_;
+  // s_a.y_b and y_a.y_b by column, and s_a.g and y_a.g at the last direction's gradient.
+  double sy_[kMaxMemory + 1][kMaxMemory + 1] = {};
+  double yy_[kMaxMemory + 1][kMaxMemory + 1] = {};
+  double sg_[kMaxMemory + 1] = {};
+  double yg_[kMaxMemory + 1] = {};
+};
+
 // Scratch kept between relaxations (allocations only: every relaxation starts without memory).
 struct LbfgsWorkspace {
-  std::vector<double> s;  // steps, memory + 1 columns of D N (a ring with one spare column)
-  std::vector<double> y;  // gradient changes, the same
-  std::vector<double> rho;
-  std::vector<double> a;
+  LbfgsMemory memory;
   std::vector<double> g;  // gradient (-F) at the current positions
   std::vector<double> d;  // direction
 };
-
-// d = -H g, H the L-BFGS inverse Hessian of the pairs (s_j, y_j, rho_j = 1 / s_j.y_j) stored in
-// columns of dofs values: `stored` of them in a ring of `slots` columns, the newest in column
-// `newest` and the older ones before it (cyclically), over the initial gamma I; a is scratch
-// (slots values). The two-loop recursion (Nocedal & Wright, algorithm 7.4); exposed for its test.
-void lbfgs_direction(const double* s, const double* y, const double* rho, double* a, int slots,
-                     int stored, int newest, double gamma, const double* g, double* d,
-                     std::size_t dofs);
 
 template <int D>
 RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double force_tol,

@@ -1,11 +1,12 @@
-// L-BFGS relaxation (Newton's way through plastic events): the two-loop recursion against the
-// dense BFGS update, the minimum FIRE finds, a relaxation from deep overlaps where the Hessian is
-// indefinite, the energy-only force kernel, and Newton using it for its fallbacks.
+// L-BFGS relaxation (Newton's way through plastic events): the compact inverse Hessian against
+// the dense BFGS update, the minimum FIRE finds, a relaxation from deep overlaps where the Hessian
+// is indefinite, the energy-only force kernel, and Newton using it for its fallbacks.
 #include "sim/dynamics/lbfgs.h"
 
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <string>
@@ -88,52 +89,68 @@ TYPED_TEST(Lbfgs, FindsTheMinimumFireFinds) {
 }
 
 TEST(LbfgsDirection, IsTheBfgsInverseHessianTimesTheGradient) {
-  // The two-loop recursion against the BFGS update written out as dense matrices,
+  // The compact form against the BFGS update written out as dense matrices,
   //   H <- (I - rho s y^T) H (I - rho y s^T) + rho s s^T  from H = gamma I, oldest pair first,
-  // with the pairs in a ring that has wrapped (the newest in column 1 of 4, the oldest in 3).
-  constexpr std::size_t kDofs = 7;
-  constexpr int kSlots = 4;
-  constexpr int kStored = 3;
-  constexpr int kNewest = 1;
+  // over the last kMemory of kPairs pairs (so the ring has wrapped and dropped pairs), each pair
+  // made as lbfgs_relax makes it: y the change of the gradient between two directions. One pair
+  // with s.y <= 0 is written and not kept, as lbfgs_relax does.
+  constexpr int kD = 2;
+  constexpr std::size_t kDofs = 8;
+  constexpr int kMemory = 3;
+  constexpr int kPairs = 6;
   constexpr double kGamma = 0.37;
   std::mt19937_64 rng(3);
   auto uniform = [&]() { return 2.0 * unit_random(rng) - 1.0; };
-  std::vector<double> s(kDofs * kSlots), y(kDofs * kSlots), rho(kSlots), a(kSlots);
-  for (int j = 0; j < kSlots; ++j) {
-    // y = A s for a positive-definite A (so s.y > 0), perturbed.
-    Eigen::VectorXd sj(kDofs);
-    for (auto& v : sj) v = uniform();
-    Eigen::VectorXd yj = 2.0 * sj;
-    for (auto& v : yj) v += 0.3 * uniform();
-    for (std::size_t k = 0; k < kDofs; ++k) {
-      s[j * kDofs + k] = sj[k];
-      y[j * kDofs + k] = yj[k];
-    }
-    rho[j] = 1.0 / sj.dot(yj);
-    ASSERT_GT(sj.dot(yj), 0.0);
-  }
-  std::vector<double> g(kDofs), d(kDofs);
+  LbfgsMemory memory;
+  memory.reset(kMemory, kDofs);
+  Eigen::VectorXd g(kDofs);
   for (auto& v : g) v = uniform();
-  lbfgs_direction(s.data(), y.data(), rho.data(), a.data(), kSlots, kStored, kNewest, kGamma,
-                  g.data(), d.data(), kDofs);
+  std::vector<double> d(kDofs);
+  std::vector<Eigen::VectorXd> kept_s, kept_y;
+  for (int j = 0; j < kPairs; ++j) {
+    double largest2 = 0.0;
+    memory.direction<kD>(kGamma, g.data(), d.data(), largest2);
+    // y = A s for a positive-definite A (so s.y > 0), perturbed; pair 2 points the other way.
+    Eigen::VectorXd s(kDofs);
+    for (auto& v : s) v = uniform();
+    Eigen::VectorXd y = (j == 2 ? -2.0 : 2.0) * s;
+    for (auto& v : y) v += 0.3 * uniform();
+    std::copy(s.data(), s.data() + kDofs, memory.next_s());
+    std::copy(y.data(), y.data() + kDofs, memory.next_y());
+    g += y;
+    if (s.dot(y) > 0.0) {
+      memory.push(s.dot(y), y.squaredNorm());
+      kept_s.push_back(s);
+      kept_y.push_back(y);
+    }
+  }
+  ASSERT_EQ(kept_s.size(), kPairs - 1);
+  ASSERT_EQ(memory.stored(), kMemory);
+  double largest2 = 0.0;
+  const double slope = memory.direction<kD>(kGamma, g.data(), d.data(), largest2);
 
   Eigen::MatrixXd h = kGamma * Eigen::MatrixXd::Identity(kDofs, kDofs);
   const Eigen::MatrixXd identity = Eigen::MatrixXd::Identity(kDofs, kDofs);
-  for (int c = kStored - 1; c >= 0; --c) {  // oldest (newest - 2, cyclically) to newest
-    const int j = (kNewest - c + kSlots) % kSlots;
-    const Eigen::Map<const Eigen::VectorXd> sj(s.data() + j * kDofs, kDofs);
-    const Eigen::Map<const Eigen::VectorXd> yj(y.data() + j * kDofs, kDofs);
-    const Eigen::MatrixXd left = identity - rho[j] * sj * yj.transpose();
-    h = left * h * left.transpose() + rho[j] * sj * sj.transpose();
+  for (std::size_t j = kept_s.size() - kMemory; j < kept_s.size(); ++j) {
+    const double rho = 1.0 / kept_s[j].dot(kept_y[j]);
+    const Eigen::MatrixXd left = identity - rho * kept_s[j] * kept_y[j].transpose();
+    h = left * h * left.transpose() + rho * kept_s[j] * kept_s[j].transpose();
   }
-  const Eigen::VectorXd expected = -h * Eigen::Map<const Eigen::VectorXd>(g.data(), kDofs);
-  // Both are a few dozen products of O(1) numbers: round-off ~1e-15 of |expected|.
+  const Eigen::VectorXd expected = -h * g;
+  // Both are a few dozen products of O(1) numbers, and the cross terms differences of O(1) dot
+  // products: round-off ~1e-14 of |expected|.
   for (std::size_t k = 0; k < kDofs; ++k) {
     EXPECT_NEAR(d[k], expected[k], 1e-12 * expected.norm()) << k;
   }
+  EXPECT_NEAR(slope, g.dot(expected), 1e-12 * g.norm() * expected.norm());
+  double expected_largest2 = 0.0;
+  for (std::size_t i = 0; i < kDofs / kD; ++i) {
+    expected_largest2 = std::max(expected_largest2, expected.segment<kD>(kD * i).squaredNorm());
+  }
+  EXPECT_NEAR(largest2, expected_largest2, 1e-12 * expected.squaredNorm());
   // Without pairs, steepest descent scaled by gamma.
-  lbfgs_direction(s.data(), y.data(), rho.data(), a.data(), kSlots, 0, kNewest, kGamma, g.data(),
-                  d.data(), kDofs);
+  memory.clear();
+  memory.direction<kD>(kGamma, g.data(), d.data(), largest2);
   for (std::size_t k = 0; k < kDofs; ++k) EXPECT_EQ(d[k], -kGamma * g[k]);
 }
 
