@@ -41,13 +41,14 @@ struct LbfgsParams {
 };
 
 // The L-BFGS inverse Hessian of the last pairs (s_j, y_j) over gamma I, in the compact form of
-// Byrd, Nocedal & Schnabel (Math. Program. 63, 1994, eq. 3.1): with S and Y the stored pairs as
+// Byrd, Nocedal & Schnabel (Math. Program. 63, 1994): with S and Y the stored pairs as
 // columns, oldest first, R the upper triangle of S^T Y (R_ab = s_a.y_b, a <= b) and D its
 // diagonal,
 //   H = gamma I + [S  gamma Y] [[R^-T (D + gamma Y^T Y) R^-1, -R^-T], [-R^-1, 0]] [S^T; gamma Y^T],
 // the same matrix as the two-loop recursion's (Nocedal & Wright, algorithm 7.4). d = -H g is then
 // one pass over the columns for S^T g and Y^T g, a few small triangular solves, and one pass for
-// the combination: 2 passes where the recursion makes 4 per pair (docs/benchmarks.md).
+// the combination: two passes in all, where the recursion makes two per pair
+// (docs/benchmarks.md).
 //
 // The new entries of R and Y^T Y a pair brings, s_a.y_new and y_a.y_new for the older pairs, come
 // from those passes without one of their own: y_new = g_new - g_old, so s_a.y_new = s_a.g_new -
