@@ -100,7 +100,8 @@ bool ContactHessian<D>::assemble(const Configuration<D>& c, const NeighborList<D
   new_keys_.reserve(contacts_.size());
   for (const auto& ct : contacts_) new_keys_.emplace_back(ct.p, ct.q);
   // The list's interior pairs, then its boundary pairs, each sorted: usually two sorted runs,
-  // merged in linear time (a sort of the whole was 2% of a Newton run in 3D N = 512).
+  // merged in linear time (a sort of the whole was 1.6% of a Newton run in 3D N = 512 at
+  // p~ = 0.05 in `perf`, the merge 0.4%).
   const auto run = std::is_sorted_until(new_keys_.begin(), new_keys_.end());
   if (std::is_sorted(run, new_keys_.end())) {
     std::inplace_merge(new_keys_.begin(), run, new_keys_.end());

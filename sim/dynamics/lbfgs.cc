@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <type_traits>
+#include <utility>
 
 namespace sim {
 
@@ -118,6 +119,7 @@ template <int D>
   }
   double sy_sum = sy[0] + sy[1];
   double yy_sum = yy[0] + yy[1];
+  const std::size_t done = k / D;  // particles whose largest force the loop took
   for (; k < n; ++k) {
     const double g_new = -f[k];
     const double sk = applied * d[k];
@@ -128,7 +130,7 @@ template <int D>
     sy_sum += sk * yk;
     yy_sum += yk * yk;
   }
-  const double rest = largest_squared<D>(g, (n / D) - (n / D) % 2, n / D);
+  const double rest = largest_squared<D>(g, done, n / D);
   yy_out = yy_sum;
   f2_out = rest > f2 ? rest : f2;
   return sy_sum;
@@ -205,39 +207,27 @@ template <int D, int K>
     m2 = fold_largest<D>(sq, m2);
   }
   double result = slope[0] + slope[1];
+  const std::size_t done = k / D;  // particles whose largest |d_i| the loop took
   for (; k < n; ++k) {
     double v = cg * g[k];
     for (int a = 0; a < K; ++a) v += cs[a] * sa[a][k] + cy[a] * ya[a][k];
     d[k] = v;
     result += g[k] * v;
   }
-  const double rest = largest_squared<D>(d, (n / D) - (n / D) % 2, n / D);
+  const double rest = largest_squared<D>(d, done, n / D);
   largest2 = rest > m2 ? rest : m2;
   return result;
 }
 
 // Calls f(std::integral_constant<int, K>{}) for K = k in [1, LbfgsMemory::kMaxMemory].
+template <typename F, int... K>
+void with_count(int k, F&& f, std::integer_sequence<int, K...>) {
+  ((k == K + 1 ? (f(std::integral_constant<int, K + 1>{}), true) : false) || ...);
+}
+
 template <typename F>
 void with_count(int k, F&& f) {
-  static_assert(LbfgsMemory::kMaxMemory == 8, "with_count covers 1 to kMaxMemory");
-  switch (k) {
-    case 1:
-      return f(std::integral_constant<int, 1>{});
-    case 2:
-      return f(std::integral_constant<int, 2>{});
-    case 3:
-      return f(std::integral_constant<int, 3>{});
-    case 4:
-      return f(std::integral_constant<int, 4>{});
-    case 5:
-      return f(std::integral_constant<int, 5>{});
-    case 6:
-      return f(std::integral_constant<int, 6>{});
-    case 7:
-      return f(std::integral_constant<int, 7>{});
-    default:
-      return f(std::integral_constant<int, 8>{});
-  }
+  with_count(k, f, std::make_integer_sequence<int, LbfgsMemory::kMaxMemory>{});
 }
 
 }  // namespace

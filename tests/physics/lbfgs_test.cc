@@ -94,8 +94,8 @@ TEST(LbfgsDirection, IsTheBfgsInverseHessianTimesTheGradient) {
   // over the last kMemory of kPairs pairs (so the ring has wrapped and dropped pairs), each pair
   // made as lbfgs_relax makes it: y the change of the gradient between two directions. One pair
   // with s.y <= 0 is written and not kept, as lbfgs_relax does.
-  constexpr int kD = 2;
-  constexpr std::size_t kDofs = 8;
+  constexpr int kD = 3;  // 3 particles: an odd count, so the passes' remainder runs too
+  constexpr std::size_t kDofs = 9;
   constexpr int kMemory = 3;
   constexpr int kPairs = 6;
   constexpr double kGamma = 0.37;
@@ -105,6 +105,9 @@ TEST(LbfgsDirection, IsTheBfgsInverseHessianTimesTheGradient) {
   memory.reset(kMemory, kDofs);
   Eigen::VectorXd g(kDofs);
   for (auto& v : g) v = uniform();
+  // The last particle, the one after the passes' loop of whole particle pairs, is made to
+  // carry the largest |d_i| (asserted below): its values 10x the others' in g and in every s.
+  g.tail<kD>() *= 10.0;
   std::vector<double> d(kDofs);
   std::vector<Eigen::VectorXd> kept_s, kept_y;
   for (int j = 0; j < kPairs; ++j) {
@@ -113,6 +116,7 @@ TEST(LbfgsDirection, IsTheBfgsInverseHessianTimesTheGradient) {
     // y = A s for a positive-definite A (so s.y > 0), perturbed; pair 2 points the other way.
     Eigen::VectorXd s(kDofs);
     for (auto& v : s) v = uniform();
+    s.tail<kD>() *= 10.0;
     Eigen::VectorXd y = (j == 2 ? -2.0 : 2.0) * s;
     for (auto& v : y) v += 0.3 * uniform();
     std::copy(s.data(), s.data() + kDofs, memory.next_s());
@@ -147,6 +151,7 @@ TEST(LbfgsDirection, IsTheBfgsInverseHessianTimesTheGradient) {
   for (std::size_t i = 0; i < kDofs / kD; ++i) {
     expected_largest2 = std::max(expected_largest2, expected.segment<kD>(kD * i).squaredNorm());
   }
+  ASSERT_EQ(expected_largest2, expected.tail<kD>().squaredNorm());
   EXPECT_NEAR(largest2, expected_largest2, 1e-12 * expected.squaredNorm());
   // Without pairs, steepest descent scaled by gamma.
   memory.clear();
