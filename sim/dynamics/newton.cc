@@ -109,8 +109,11 @@ Correction update_correction(NewtonWorkspace<D>& ws, int max_columns) {
   present.reserve(ws.correction.columns().size());
   for (const auto& c : ws.correction.columns()) present.push_back(c.tag);
   std::sort(present.begin(), present.end());
-  const int dofs = static_cast<int>(ws.rhs.size());
-  ws.column.setZero(dofs);
+  // The new columns, all of them before any is solved for: after a plastic event far more
+  // contacts differ than max_columns allows, and the solves of the columns up to it (one each)
+  // would be lost with the refactorisation (in 3D N = 512 at p~ = 1e-3, about a third of all
+  // columns were so lost).
+  std::vector<LowRankUpdate::Column> added;
   Eigen::SelfAdjointEigenSolver<Mat<D>> eigen;
   for (const Change& change : changes) {
     if (std::binary_search(present.begin(), present.end(), change.tag)) continue;
@@ -119,8 +122,10 @@ Correction update_correction(NewtonWorkspace<D>& ws, int max_columns) {
     for (int k = 0; k < D; ++k) {
       const double lambda = eigen.eigenvalues()[k];
       if (!(std::abs(lambda) > kCorrectionComponentRatio * largest)) continue;
-      if (ws.correction.size() >= max_columns) return Correction::kTooMany;
-      LowRankUpdate::Column column;
+      if (ws.correction.size() + static_cast<int>(added.size()) >= max_columns) {
+        return Correction::kTooMany;
+      }
+      LowRankUpdate::Column& column = added.emplace_back();
       column.tag = change.tag;
       column.sign = lambda > 0.0 ? 1.0 : -1.0;
       const double scale = std::sqrt(std::abs(lambda));
@@ -129,13 +134,17 @@ Correction update_correction(NewtonWorkspace<D>& ws, int max_columns) {
         column.entry.emplace_back(D * static_cast<int>(change.p) + c, v);
         column.entry.emplace_back(D * static_cast<int>(change.q) + c, -v);
       }
-      for (const auto& [row, v] : column.entry) ws.column[row] = v;
-      ws.factor.solve(ws.column, column.z);
-      for (const auto& [row, v] : column.entry) ws.column[row] = 0.0;
-      ws.correction.add(std::move(column));
-      ++ws.correction_columns;
-      modified = true;
     }
+  }
+  const int dofs = static_cast<int>(ws.rhs.size());
+  ws.column.setZero(dofs);
+  for (LowRankUpdate::Column& column : added) {
+    for (const auto& [row, v] : column.entry) ws.column[row] = v;
+    ws.factor.solve(ws.column, column.z);
+    for (const auto& [row, v] : column.entry) ws.column[row] = 0.0;
+    ws.correction.add(std::move(column));
+    ++ws.correction_columns;
+    modified = true;
   }
   return !modified || ws.correction.refresh() ? Correction::kReady
                                               : Correction::kNotPositiveDefinite;

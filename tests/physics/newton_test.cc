@@ -10,6 +10,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 #include <random>
 #include <string>
 #include <vector>
@@ -305,6 +306,37 @@ TYPED_TEST(Newton, CorrectedFactorisationServesAcrossContactChanges) {
   this->RecordProperty("factorizations_plain", std::to_string(ws_plain.factorizations));
   this->RecordProperty("factorizations_corrected", std::to_string(ws_corrected.factorizations));
   this->RecordProperty("correction_columns", std::to_string(ws_corrected.correction_columns));
+}
+
+// Where more contacts differ from the factorised H than max_corrections columns allow, H is
+// refactorised without a column solved first (each would be lost with the refactorisation).
+TYPED_TEST(Newton, TooManyContactChangesCostNoColumn) {
+  constexpr int D = TypeParam::value;
+  const Configuration<D> packing = testing::jammed<D>(64, kPTilde, 3);
+  NewtonParams params;
+  params.max_corrections = 1;
+  params.correction_cost_ratio = 0.0;  // a factorisation at N = 64 is cheap: force the correction
+  NewtonWorkspace<D> ws;
+  System<D> first = system_of(packing);
+  first.config.shear_affine(1e-4, 1e-4);  // away from FIRE's minimum, so that H is factorised
+  ASSERT_TRUE(newton_relax(first, params, kTightForceTol, 1000000, &ws).converged);
+  ASSERT_TRUE(ws.factored);
+  const auto factorised = ws.factor_keys;
+  const long long factorizations = ws.factorizations;
+  const long long columns = ws.correction_columns;
+
+  // A strain step of 3e-2 makes and breaks several contacts; one Newton step of it.
+  Configuration<D> next = first.config;
+  next.shear_affine(3e-2, next.box.strain() + 3e-2);
+  System<D> strained = system_of(next);
+  newton_relax(strained, params, kTightForceTol, 1, &ws);
+  const auto& now = ws.hessian.keys();
+  std::vector<typename ContactHessian<D>::Key> differ;
+  std::set_symmetric_difference(factorised.begin(), factorised.end(), now.begin(), now.end(),
+                                std::back_inserter(differ));
+  ASSERT_GE(differ.size(), 2u) << "each differing contact needs a column: the test tests nothing";
+  EXPECT_EQ(ws.factorizations, factorizations + 1);
+  EXPECT_EQ(ws.correction_columns, columns) << "columns solved for and then discarded";
 }
 
 // Strain steps with and without chord steps (the H of the previous step's start reused near
