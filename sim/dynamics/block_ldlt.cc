@@ -2,12 +2,212 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/OrderingMethods>
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 #include <utility>
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define YS_BLOCK_LDLT_AVX2 1
+#endif
+
 namespace sim {
+
+namespace {
+
+// The 3D kernels. A 3 x 3 block is stored by columns: L(r, i) as in BlockLdlt's value_, the
+// blocks Y of the factorisation's scratch and the solve's vectors z by columns of 4 (the last
+// the padding lane, whose value is never read). Each element, in every kernel:
+//   Y(j, m) -= (L(j, 0) X(0, m) + L(j, 1) X(1, m)) + L(j, 2) X(2, m)   (update; forward: X = z)
+//   z(j)    -= (L(0, j) z_r(0) + L(1, j) z_r(1)) + L(2, j) z_r(2)       (backward)
+// The AVX2 loads of L's columns take one value beyond each (the next column's first, or past the
+// last block: value_ has a spare one), which lands in the padding lane.
+constexpr int kLanes3 = 4;
+
+using Pair = double __attribute__((vector_size(16)));
+
+inline Pair load2(const double* p) {
+  Pair v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+inline void store2(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
+
+inline Pair splat(double v) { return Pair{v, v}; }
+
+// Y_r -= L(r, i) X over the blocks p in [begin, end) of column i (r = row[p]), X the columns of
+// Y_i.
+void update_sse2(double* __restrict y, const int* __restrict row, const double* __restrict value,
+                 int begin, int end, const double* __restrict x) {
+  Pair b[3][3];
+  for (int c = 0; c < 3; ++c) {
+    for (int m = 0; m < 3; ++m) b[c][m] = splat(x[4 * m + c]);
+  }
+  for (int p = begin; p < end; ++p) {
+    const double* v = value + 9 * p;
+    double* t = y + 12 * row[p];
+    const Pair l0 = load2(v);
+    const Pair l1 = load2(v + 3);
+    const Pair l2 = load2(v + 6);
+    for (int m = 0; m < 3; ++m) {
+      store2(t + 4 * m, load2(t + 4 * m) - ((l0 * b[0][m] + l1 * b[1][m]) + l2 * b[2][m]));
+      t[4 * m + 2] -= (v[2] * x[4 * m] + v[5] * x[4 * m + 1]) + v[8] * x[4 * m + 2];
+    }
+  }
+}
+
+// The forward pass over the n columns (start: where each column's blocks begin): z_r -= L(r, i)
+// z_i over the blocks of each column i, columns in order.
+void forward_sse2(double* __restrict z, const int* __restrict start, const int* __restrict row,
+                  const double* __restrict value, int n) {
+  for (int i = 0; i < n; ++i) {
+    const double zi0 = z[4 * i];
+    const double zi1 = z[4 * i + 1];
+    const double zi2 = z[4 * i + 2];
+    const Pair a0 = splat(zi0);
+    const Pair a1 = splat(zi1);
+    const Pair a2 = splat(zi2);
+    for (int p = start[i]; p < start[i + 1]; ++p) {
+      const double* v = value + 9 * p;
+      double* t = z + 4 * row[p];
+      store2(t, load2(t) - ((load2(v) * a0 + load2(v + 3) * a1) + load2(v + 6) * a2));
+      t[2] -= (v[2] * zi0 + v[5] * zi1) + v[8] * zi2;
+    }
+  }
+}
+
+// The backward pass, columns from the last: z_i -= L(r, i)^T z_r over the blocks of column i,
+// in order.
+void backward_sse2(double* __restrict z, const int* __restrict start, const int* __restrict row,
+                   const double* __restrict value, int n) {
+  for (int i = n - 1; i >= 0; --i) {
+    double* const s = z + 4 * i;
+    Pair s01 = load2(s);
+    double s2 = s[2];
+    for (int p = start[i]; p < start[i + 1]; ++p) {
+      const double* v = value + 9 * p;
+      const double* t = z + 4 * row[p];
+      // Rows of L(r, i), their first two entries: (L(c, 0), L(c, 1)) = (v[c], v[c + 3]).
+      const Pair r0 = {v[0], v[3]};
+      const Pair r1 = {v[1], v[4]};
+      const Pair r2 = {v[2], v[5]};
+      s01 -= (r0 * splat(t[0]) + r1 * splat(t[1])) + r2 * splat(t[2]);
+      s2 -= (v[6] * t[0] + v[7] * t[1]) + v[8] * t[2];
+    }
+    store2(s, s01);
+    s[2] = s2;
+  }
+}
+
+#ifdef YS_BLOCK_LDLT_AVX2
+[[gnu::target("avx2")]] void update_avx2(double* __restrict y, const int* __restrict row,
+                                         const double* __restrict value, int begin, int end,
+                                         const double* __restrict x) {
+  __m256d b[3][3];
+  for (int c = 0; c < 3; ++c) {
+    for (int m = 0; m < 3; ++m) b[c][m] = _mm256_broadcast_sd(x + 4 * m + c);
+  }
+  for (int p = begin; p < end; ++p) {
+    const double* v = value + 9 * p;
+    double* t = y + 12 * row[p];
+    const __m256d l0 = _mm256_loadu_pd(v);
+    const __m256d l1 = _mm256_loadu_pd(v + 3);
+    const __m256d l2 = _mm256_loadu_pd(v + 6);
+    for (int m = 0; m < 3; ++m) {
+      const __m256d sum =
+          _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(l0, b[0][m]), _mm256_mul_pd(l1, b[1][m])),
+                        _mm256_mul_pd(l2, b[2][m]));
+      _mm256_storeu_pd(t + 4 * m, _mm256_sub_pd(_mm256_loadu_pd(t + 4 * m), sum));
+    }
+  }
+}
+
+[[gnu::target("avx2")]] void forward_avx2(double* __restrict z, const int* __restrict start,
+                                          const int* __restrict row, const double* __restrict value,
+                                          int n) {
+  for (int i = 0; i < n; ++i) {
+    const __m256d a0 = _mm256_broadcast_sd(z + 4 * i);
+    const __m256d a1 = _mm256_broadcast_sd(z + 4 * i + 1);
+    const __m256d a2 = _mm256_broadcast_sd(z + 4 * i + 2);
+    for (int p = start[i]; p < start[i + 1]; ++p) {
+      const double* v = value + 9 * p;
+      double* t = z + 4 * row[p];
+      const __m256d sum = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(_mm256_loadu_pd(v), a0),
+                                                      _mm256_mul_pd(_mm256_loadu_pd(v + 3), a1)),
+                                        _mm256_mul_pd(_mm256_loadu_pd(v + 6), a2));
+      _mm256_storeu_pd(t, _mm256_sub_pd(_mm256_loadu_pd(t), sum));
+    }
+  }
+}
+
+[[gnu::target("avx2")]] void backward_avx2(double* __restrict z, const int* __restrict start,
+                                           const int* __restrict row,
+                                           const double* __restrict value, int n) {
+  for (int i = n - 1; i >= 0; --i) {
+    __m256d acc = _mm256_loadu_pd(z + 4 * i);
+    for (int p = start[i]; p < start[i + 1]; ++p) {
+      const double* v = value + 9 * p;
+      const double* t = z + 4 * row[p];
+      // The columns (a0 a1 a2 .), (b0 b1 b2 .), (d0 d1 d2 .) of L(r, i) to its rows.
+      const __m256d c0 = _mm256_loadu_pd(v);
+      const __m256d c1 = _mm256_loadu_pd(v + 3);
+      const __m256d c2 = _mm256_loadu_pd(v + 6);
+      const __m256d lo = _mm256_unpacklo_pd(c0, c1);            // a0 b0 a2 b2
+      const __m256d hi = _mm256_unpackhi_pd(c0, c1);            // a1 b1 .  .
+      const __m256d r0 = _mm256_permute2f128_pd(lo, c2, 0x20);  // a0 b0 d0 .
+      const __m256d d1 = _mm256_permute_pd(c2, 0x5);            // d1 d0 .  .
+      const __m256d r1 = _mm256_permute2f128_pd(hi, d1, 0x20);  // a1 b1 d1 .
+      const __m256d r2 = _mm256_permute2f128_pd(lo, c2, 0x31);  // a2 b2 d2 .
+      const __m256d sum =
+          _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(r0, _mm256_broadcast_sd(t)),
+                                      _mm256_mul_pd(r1, _mm256_broadcast_sd(t + 1))),
+                        _mm256_mul_pd(r2, _mm256_broadcast_sd(t + 2)));
+      acc = _mm256_sub_pd(acc, sum);
+    }
+    _mm256_storeu_pd(z + 4 * i, acc);  // lane 3 is the padding
+  }
+}
+#endif
+
+struct Kernels3 {
+  void (*update)(double*, const int*, const double*, int, int, const double*);
+  void (*forward)(double*, const int*, const int*, const double*, int);
+  void (*backward)(double*, const int*, const int*, const double*, int);
+};
+
+Kernels3 kernels3(bool avx2) {
+#ifdef YS_BLOCK_LDLT_AVX2
+  if (avx2) return {update_avx2, forward_avx2, backward_avx2};
+#endif
+  (void)avx2;
+  return {update_sse2, forward_sse2, backward_sse2};
+}
+
+bool cpu_has_avx2() {
+#ifdef YS_BLOCK_LDLT_AVX2
+  return __builtin_cpu_supports("avx2");
+#else
+  return false;
+#endif
+}
+
+}  // namespace
+
+template <int D>
+BlockLdlt<D>::BlockLdlt() {
+  use_avx2(true);
+}
+
+template <int D>
+void BlockLdlt<D>::use_avx2(bool on) {
+  // Only 3D has kernels of its own: in 2D a block column fills an SSE2 register, and Eigen's
+  // products are the kernels.
+  avx2_ = on && D == 3 && cpu_has_avx2();
+}
 
 template <int D>
 template <typename M>
@@ -165,12 +365,13 @@ void BlockLdlt<D>::analyze(const Eigen::SparseMatrix<double>& lower) {
   }
   solve_flops_ += static_cast<double>(n) * D * D;
   row_.resize(column_start_[n]);
-  value_.resize(column_start_[n]);
+  value_.resize(column_start_[n] + 1);  // + 1: the AVX2 kernels read one value past a block
+  value_.back().setZero();
   pivot_.resize(n);
-  y_.assign(n, Block::Zero());
+  y_.assign(static_cast<std::size_t>(n) * D * kLanes, 0.0);
   pattern_.resize(n);
   filled_.resize(n);
-  z_.resize(n);
+  z_.assign(static_cast<std::size_t>(n) * kLanes, 0.0);
 }
 
 template <int D>
@@ -201,10 +402,12 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
   non_positive_ = 0;
   std::fill(flag_.begin(), flag_.end(), -1);
   std::fill(filled_.begin(), filled_.end(), 0);
-  for (auto& y : y_) y.setZero();
+  std::fill(y_.begin(), y_.end(), 0.0);
+  const Kernels3 kernel = kernels3(avx2_);
+  constexpr int kBlock = D * kLanes;  // doubles per block of y
   // Through local pointers, as in solve(): a store through a member's array would make the
   // compiler reload every array's address after it.
-  Block* const y = y_.data();
+  double* const y = y_.data();
   int* const row = row_.data();
   Block* const value = value_.data();
   int* const flag = flag_.data();
@@ -218,7 +421,14 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
     flag[k] = k;
     for (int p = upper_start_[k]; p < upper_start_[k + 1]; ++p) {
       int i = upper_row_[p];
-      y[i] += upper_value_[p];  // A(i, k): rows of particle i, columns of k
+      {
+        // A(i, k): rows of particle i, columns of k.
+        const Block& a = upper_value_[p];
+        double* const t = y + kBlock * i;
+        for (int c = 0; c < D; ++c) {
+          for (int r = 0; r < D; ++r) t[kLanes * c + r] += a(r, c);
+        }
+      }
       int len = 0;
       for (; flag[i] != k; i = parent[i]) {
         pattern[len++] = i;
@@ -229,11 +439,23 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
     Block dk = diagonal_in_[k];
     for (; top < n; ++top) {
       const int i = pattern[top];
-      const Block yi = y[i];  // D_i L(k, i)^T
-      y[i].setZero();
+      double* const ti = y + kBlock * i;
+      double x[kBlock];
+      std::memcpy(x, ti, sizeof x);
+      std::fill(ti, ti + kBlock, 0.0);
+      Block yi;  // D_i L(k, i)^T
+      for (int c = 0; c < D; ++c) {
+        for (int r = 0; r < D; ++r) yi(r, c) = x[kLanes * c + r];
+      }
       const int begin = start[i];
       const int end = begin + filled[i];
-      for (int p = begin; p < end; ++p) y[row[p]].noalias() -= value[p] * yi;
+      if constexpr (D == 3) {
+        kernel.update(y, row, value->data(), begin, end, x);
+      } else {
+        for (int p = begin; p < end; ++p) {
+          Eigen::Map<Block>(y + kBlock * row[p]).noalias() -= value[p] * yi;
+        }
+      }
       Block di_yi = yi;  // D_i^-1 yi = L(k, i)^T
       pivot_[i].apply(di_yi);
       const Block lki = di_yi.transpose();
@@ -261,25 +483,42 @@ void BlockLdlt<D>::solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
   const int n = n_;
   // Through local pointers: a store into z_ through the member would make the compiler reload
   // the arrays' addresses for every block (the store might have changed them).
-  BlockVector* const z = z_.data();
+  double* const z = z_.data();
   const int* const start = column_start_.data();
   const int* const row = row_.data();
-  const Block* const value = value_.data();
-  for (int k = 0; k < n; ++k) z[k] = b.template segment<D>(D * old_of_[k]);
-  // L z = P b.
-  for (int i = 0; i < n; ++i) {
-    const BlockVector zi = z[i];
-    for (int p = start[i]; p < start[i + 1]; ++p) z[row[p]].noalias() -= value[p] * zi;
-  }
-  for (int k = 0; k < n; ++k) pivot_[k].apply(z[k]);
-  // L^T z = D^-1 L^-1 P b.
-  for (int i = n - 1; i >= 0; --i) {
-    BlockVector s = z[i];
-    for (int p = start[i]; p < start[i + 1]; ++p) s.noalias() -= value[p].transpose() * z[row[p]];
-    z[i] = s;
+  using Particle = Eigen::Map<BlockVector, D == 2 ? Eigen::Aligned16 : Eigen::Unaligned>;
+  for (int k = 0; k < n; ++k) Particle(z + kLanes * k) = b.template segment<D>(D * old_of_[k]);
+  if constexpr (D == 3) {
+    const Kernels3 kernel = kernels3(avx2_);
+    kernel.forward(z, start, row, value_.data()->data(), n);  // L z = P b
+    for (int k = 0; k < n; ++k) {
+      Particle zk(z + kLanes * k);
+      pivot_[k].apply(zk);
+    }
+    kernel.backward(z, start, row, value_.data()->data(), n);  // L^T z = D^-1 L^-1 P b
+  } else {
+    // 2D: Eigen's products (z has no padding there).
+    const Block* const value = value_.data();
+    for (int i = 0; i < n; ++i) {
+      const BlockVector zi = Particle(z + D * i);
+      for (int p = start[i]; p < start[i + 1]; ++p) {
+        Particle(z + D * row[p]).noalias() -= value[p] * zi;
+      }
+    }
+    for (int k = 0; k < n; ++k) {
+      Particle zk(z + D * k);
+      pivot_[k].apply(zk);
+    }
+    for (int i = n - 1; i >= 0; --i) {
+      BlockVector s = Particle(z + D * i);
+      for (int p = start[i]; p < start[i + 1]; ++p) {
+        s.noalias() -= value[p].transpose() * Particle(z + D * row[p]);
+      }
+      Particle(z + D * i) = s;
+    }
   }
   x.resize(D * n);
-  for (int k = 0; k < n; ++k) x.template segment<D>(D * old_of_[k]) = z[k];
+  for (int k = 0; k < n; ++k) x.template segment<D>(D * old_of_[k]) = Particle(z + kLanes * k);
 }
 
 template class BlockLdlt<2>;

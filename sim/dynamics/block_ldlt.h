@@ -9,6 +9,13 @@
 // fills in (3D) the loops run at the speed of small dense products instead of indirect
 // addressing.
 //
+// In 3D the block products of the factorisation and of the solves run in kernels of their own,
+// by SSE2 or, where the processor has it, by 256-bit AVX2 (a block column, padded to 4 doubles,
+// per register). Both compute every element by the same IEEE operations in the same order (no
+// fused multiply-add), so the choice changes the speed, never the bits: a run gives the same
+// results on every x86-64. In 2D a block column fills an SSE2 register, and Eigen's products are
+// the kernels.
+//
 // What it is for: Newton's factorisations and the solves of its preconditioner. The inertia of
 // H is that of D (Sylvester): non_positive_pivots() counts the non-positive pivots of the
 // scalar L D L^T of each diagonal block, which is H's count of non-positive eigenvalues.
@@ -28,6 +35,13 @@ class BlockLdlt {
  public:
   using Block = Eigen::Matrix<double, D, D>;
   using BlockVector = Eigen::Matrix<double, D, 1>;
+
+  BlockLdlt();
+
+  // The AVX2 kernels if `on` and the processor has them (the default), else SSE2: the same
+  // results bit for bit (for tests and benchmarks). Always off in 2D.
+  void use_avx2(bool on);
+  bool uses_avx2() const { return avx2_; }
 
   // Orders and analyses the block pattern of `lower`, the lower triangle (diagonal included) of
   // a symmetric matrix of D N rows whose non-zeros lie in D x D blocks. The factorisation of
@@ -88,12 +102,16 @@ class BlockLdlt {
   long long non_positive_ = 0;
   double factor_flops_ = 0.0;
   double solve_flops_ = 0.0;
-  // Factorisation scratch.
-  std::vector<Block> y_;
+  bool avx2_ = false;
+  // Factorisation scratch: the blocks of row k being formed, and the solves' vector, by
+  // particle, each block column padded to kLanes doubles (4 in 3D, 2 in 2D; what the padding
+  // lane holds is never read).
+  static constexpr int kLanes = D == 3 ? 4 : 2;
+  std::vector<double> y_;
   std::vector<int> flag_;
   std::vector<int> pattern_;
   std::vector<int> filled_;
-  mutable std::vector<BlockVector> z_;
+  mutable std::vector<double> z_;
 };
 
 extern template class BlockLdlt<2>;

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <stdexcept>
@@ -114,6 +115,39 @@ TYPED_TEST(BlockLdltTest, CountsTheNonPositiveEigenvaluesOfAnIndefiniteMatrix) {
     for (int k = 0; k < shifted.outerSize(); ++k) shifted.coeffRef(k, k) -= sigma;
     ASSERT_TRUE(factor.factorize(shifted));
     EXPECT_EQ(factor.non_positive_pivots(), below);
+  }
+}
+
+// The SSE2 and AVX2 kernels do the same operations on each element, so they must give the same
+// factor and solutions bit for bit (runs are then the same on every x86-64), here on a packing
+// with rattlers and on an indefinite matrix.
+TEST(BlockLdltKernels, Avx2AndSse2GiveTheSameBits) {
+  BlockLdlt<3> probe;
+  if (!probe.uses_avx2()) GTEST_SKIP() << "this processor has no AVX2: nothing to compare";
+  const ContactHessian<3> h = hessian_of<3>(testing::jammed<3>(128, 1e-3, 3), kHessianShift);
+  Eigen::SparseMatrix<double> indefinite = h.lower();
+  for (int k = 0; k < indefinite.outerSize(); ++k) indefinite.coeffRef(k, k) -= 1e-3;
+  const std::vector<const Eigen::SparseMatrix<double>*> matrices = {&h.lower(), &indefinite};
+  for (const Eigen::SparseMatrix<double>* a : matrices) {
+    BlockLdlt<3> wide;
+    BlockLdlt<3> narrow;
+    narrow.use_avx2(false);
+    ASSERT_TRUE(wide.uses_avx2());
+    ASSERT_FALSE(narrow.uses_avx2());
+    wide.analyze(*a);
+    narrow.analyze(*a);
+    ASSERT_TRUE(wide.factorize(*a));
+    ASSERT_TRUE(narrow.factorize(*a));
+    EXPECT_EQ(wide.non_positive_pivots(), narrow.non_positive_pivots());
+    for (std::uint64_t seed = 1; seed <= 2; ++seed) {
+      const Eigen::VectorXd b = random_vector(a->rows(), seed);
+      Eigen::VectorXd x_wide;
+      Eigen::VectorXd x_narrow;
+      wide.solve(b, x_wide);
+      narrow.solve(b, x_narrow);
+      ASSERT_EQ(x_wide.size(), x_narrow.size());
+      EXPECT_EQ(std::memcmp(x_wide.data(), x_narrow.data(), sizeof(double) * x_wide.size()), 0);
+    }
   }
 }
 
