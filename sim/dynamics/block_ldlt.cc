@@ -20,12 +20,12 @@ namespace {
 
 // The 3D kernels. A 3 x 3 block is stored by columns: L(r, i) as in BlockLdlt's value_, the
 // blocks Y of the factorisation's scratch and the solve's vectors z by columns of 4 (the last
-// the padding lane, whose value is never read). Each element, in every kernel:
-//   Y(j, m) -= (L(j, 0) X(0, m) + L(j, 1) X(1, m)) + L(j, 2) X(2, m)   (update; forward: X = z)
-//   z(j)    -= (L(0, j) z_r(0) + L(1, j) z_r(1)) + L(2, j) z_r(2)       (backward)
+// the padding lane, whose value is never read). The update and the forward pass compute each
+// element, per block, as
+//   Y(j, m) -= (L(j, 0) X(0, m) + L(j, 1) X(1, m)) + L(j, 2) X(2, m)   (forward: Y, X = z),
+// and the backward pass sums as given there; the SSE2 and AVX2 forms of each do exactly that.
 // The AVX2 loads of L's columns take one value beyond each (the next column's first, or past the
 // last block: value_ has a spare one), which lands in the padding lane.
-constexpr int kLanes3 = 4;
 
 using Pair = double __attribute__((vector_size(16)));
 
@@ -80,26 +80,27 @@ void forward_sse2(double* __restrict z, const int* __restrict start, const int* 
   }
 }
 
-// The backward pass, columns from the last: z_i -= L(r, i)^T z_r over the blocks of column i,
-// in order.
+// The backward pass, columns from the last: z_i -= L(r, i)^T z_r summed over the blocks of
+// column i. Each z_i(j) takes the sum of its three terms' sums over the blocks, in the order
+//   z_i(j) -= (S(0, j) + S(1, j)) + S(2, j),   S(c, j) = sum over the blocks, in order, of
+//   L(c, j) z_r(c),
+// so that a register holds a column of L and its products with z_r, lane by lane (no
+// transposition of the blocks).
 void backward_sse2(double* __restrict z, const int* __restrict start, const int* __restrict row,
                    const double* __restrict value, int n) {
   for (int i = n - 1; i >= 0; --i) {
-    double* const s = z + 4 * i;
-    Pair s01 = load2(s);
-    double s2 = s[2];
+    Pair s01[3] = {};   // S(0, j), S(1, j)
+    double s2[3] = {};  // S(2, j)
     for (int p = start[i]; p < start[i + 1]; ++p) {
       const double* v = value + 9 * p;
       const double* t = z + 4 * row[p];
-      // Rows of L(r, i), their first two entries: (L(c, 0), L(c, 1)) = (v[c], v[c + 3]).
-      const Pair r0 = {v[0], v[3]};
-      const Pair r1 = {v[1], v[4]};
-      const Pair r2 = {v[2], v[5]};
-      s01 -= (r0 * splat(t[0]) + r1 * splat(t[1])) + r2 * splat(t[2]);
-      s2 -= (v[6] * t[0] + v[7] * t[1]) + v[8] * t[2];
+      const Pair t01 = load2(t);
+      for (int j = 0; j < 3; ++j) {
+        s01[j] += load2(v + 3 * j) * t01;
+        s2[j] += v[3 * j + 2] * t[2];
+      }
     }
-    store2(s, s01);
-    s[2] = s2;
+    for (int j = 0; j < 3; ++j) z[4 * i + j] -= (s01[j][0] + s01[j][1]) + s2[j];
   }
 }
 
@@ -148,27 +149,21 @@ void backward_sse2(double* __restrict z, const int* __restrict start, const int*
                                            const int* __restrict row,
                                            const double* __restrict value, int n) {
   for (int i = n - 1; i >= 0; --i) {
-    __m256d acc = _mm256_loadu_pd(z + 4 * i);
+    __m256d s0 = _mm256_setzero_pd();  // lane c: S(c, 0)
+    __m256d s1 = _mm256_setzero_pd();
+    __m256d s2 = _mm256_setzero_pd();
     for (int p = start[i]; p < start[i + 1]; ++p) {
       const double* v = value + 9 * p;
-      const double* t = z + 4 * row[p];
-      // The columns (a0 a1 a2 .), (b0 b1 b2 .), (d0 d1 d2 .) of L(r, i) to its rows.
-      const __m256d c0 = _mm256_loadu_pd(v);
-      const __m256d c1 = _mm256_loadu_pd(v + 3);
-      const __m256d c2 = _mm256_loadu_pd(v + 6);
-      const __m256d lo = _mm256_unpacklo_pd(c0, c1);            // a0 b0 a2 b2
-      const __m256d hi = _mm256_unpackhi_pd(c0, c1);            // a1 b1 .  .
-      const __m256d r0 = _mm256_permute2f128_pd(lo, c2, 0x20);  // a0 b0 d0 .
-      const __m256d d1 = _mm256_permute_pd(c2, 0x5);            // d1 d0 .  .
-      const __m256d r1 = _mm256_permute2f128_pd(hi, d1, 0x20);  // a1 b1 d1 .
-      const __m256d r2 = _mm256_permute2f128_pd(lo, c2, 0x31);  // a2 b2 d2 .
-      const __m256d sum =
-          _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(r0, _mm256_broadcast_sd(t)),
-                                      _mm256_mul_pd(r1, _mm256_broadcast_sd(t + 1))),
-                        _mm256_mul_pd(r2, _mm256_broadcast_sd(t + 2)));
-      acc = _mm256_sub_pd(acc, sum);
+      const __m256d t = _mm256_loadu_pd(z + 4 * row[p]);
+      s0 = _mm256_add_pd(s0, _mm256_mul_pd(_mm256_loadu_pd(v), t));
+      s1 = _mm256_add_pd(s1, _mm256_mul_pd(_mm256_loadu_pd(v + 3), t));
+      s2 = _mm256_add_pd(s2, _mm256_mul_pd(_mm256_loadu_pd(v + 6), t));
     }
-    _mm256_storeu_pd(z + 4 * i, acc);  // lane 3 is the padding
+    alignas(32) double s[3][4];
+    _mm256_store_pd(s[0], s0);
+    _mm256_store_pd(s[1], s1);
+    _mm256_store_pd(s[2], s2);
+    for (int j = 0; j < 3; ++j) z[4 * i + j] -= (s[j][0] + s[j][1]) + s[j][2];
   }
 }
 #endif
