@@ -184,6 +184,7 @@ Kernels3 kernels3(bool avx2) {
 
 bool cpu_has_avx2() {
 #ifdef YS_BLOCK_LDLT_AVX2
+  __builtin_cpu_init();  // in case this runs before the constructors that would have
   return __builtin_cpu_supports("avx2");
 #else
   return false;
