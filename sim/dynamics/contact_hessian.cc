@@ -3,8 +3,13 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstring>
 
 #include "sim/interaction/pair_loop.h"
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 
 namespace sim {
 
@@ -155,7 +160,112 @@ bool ContactHessian<D>::assemble(const Configuration<D>& c, const NeighborList<D
       for (int a = 0; a < D; ++a) value[off + a] -= k(a, b);
     }
   }
+  shift_ = shift;
+  if constexpr (D == 3) {
+    padded_.assign(12 * blocks_.size(), 0.0);
+    for (std::size_t e = 0; e < blocks_.size(); ++e) {
+      for (int b = 0; b < 3; ++b) {
+        for (int a = 0; a < 3; ++a) padded_[12 * e + 4 * b + a] = blocks_[e](a, b);
+      }
+    }
+  }
   return changed;
+}
+
+namespace {
+
+using Pair = double __attribute__((vector_size(16)));
+
+inline Pair load2(const double* p) {
+  Pair v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+inline void store2(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
+
+inline Pair splat(double v) { return Pair{v, v}; }
+
+// y += the pairs' terms (3D, vectors and blocks by columns of 4): with d = x_p - x_q, each
+// element t(j) = (k(j, 0) d(0) + k(j, 1) d(1)) + k(j, 2) d(2), y_p(j) += t(j), y_q(j) -= t(j).
+using Key = std::pair<std::uint32_t, std::uint32_t>;
+
+void pairs_sse2(const Key* __restrict key, const double* __restrict block, std::size_t count,
+                const double* __restrict x, double* __restrict y) {
+  for (std::size_t e = 0; e < count; ++e) {
+    const double* xp = x + 4 * key[e].first;
+    const double* xq = x + 4 * key[e].second;
+    const double* k = block + 12 * e;
+    const double d0 = xp[0] - xq[0];
+    const double d1 = xp[1] - xq[1];
+    const double d2 = xp[2] - xq[2];
+    const Pair t01 = (load2(k) * splat(d0) + load2(k + 4) * splat(d1)) + load2(k + 8) * splat(d2);
+    const double t2 = (k[2] * d0 + k[6] * d1) + k[10] * d2;
+    double* yp = y + 4 * key[e].first;
+    double* yq = y + 4 * key[e].second;
+    store2(yp, load2(yp) + t01);
+    store2(yq, load2(yq) - t01);
+    yp[2] += t2;
+    yq[2] -= t2;
+  }
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define YS_CONTACT_HESSIAN_AVX2 1
+[[gnu::target("avx2")]] void pairs_avx2(const Key* __restrict key, const double* __restrict block,
+                                        std::size_t count, const double* __restrict x,
+                                        double* __restrict y) {
+  for (std::size_t e = 0; e < count; ++e) {
+    double* yp = y + 4 * key[e].first;
+    double* yq = y + 4 * key[e].second;
+    const double* k = block + 12 * e;
+    const __m256d d = _mm256_sub_pd(_mm256_loadu_pd(x + 4 * key[e].first),
+                                    _mm256_loadu_pd(x + 4 * key[e].second));
+    const __m256d t = _mm256_add_pd(
+        _mm256_add_pd(_mm256_mul_pd(_mm256_loadu_pd(k), _mm256_permute4x64_pd(d, 0x00)),
+                      _mm256_mul_pd(_mm256_loadu_pd(k + 4), _mm256_permute4x64_pd(d, 0x55))),
+        _mm256_mul_pd(_mm256_loadu_pd(k + 8), _mm256_permute4x64_pd(d, 0xaa)));
+    _mm256_storeu_pd(yp, _mm256_add_pd(_mm256_loadu_pd(yp), t));
+    _mm256_storeu_pd(yq, _mm256_sub_pd(_mm256_loadu_pd(yq), t));
+  }
+}
+#endif
+
+}  // namespace
+
+template <int D>
+void ContactHessian<D>::use_avx2(bool on) {
+  avx2_ = on;
+}
+
+template <int D>
+void ContactHessian<D>::multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
+  if constexpr (D == 2) {
+    y.noalias() = matrix_.template selfadjointView<Eigen::Lower>() * x;
+  } else {
+    const std::size_t n = static_cast<std::size_t>(x.size()) / 3;
+    x4_.resize(4 * n);
+    y4_.resize(4 * n);
+    for (std::size_t i = 0; i < n; ++i) {
+      for (int a = 0; a < 3; ++a) {
+        x4_[4 * i + a] = x[3 * i + a];
+        y4_[4 * i + a] = shift_ * x[3 * i + a];
+      }
+      x4_[4 * i + 3] = 0.0;
+      y4_[4 * i + 3] = 0.0;
+    }
+    bool wide = false;
+#ifdef YS_CONTACT_HESSIAN_AVX2
+    __builtin_cpu_init();
+    wide = avx2_ && __builtin_cpu_supports("avx2");
+    if (wide) pairs_avx2(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
+#endif
+    if (!wide) pairs_sse2(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
+    y.resize(x.size());
+    for (std::size_t i = 0; i < n; ++i) {
+      for (int a = 0; a < 3; ++a) y[3 * i + a] = y4_[4 * i + a];
+    }
+  }
 }
 
 template class ContactHessian<2>;

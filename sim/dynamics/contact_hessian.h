@@ -46,6 +46,13 @@ class ContactHessian {
   // Lower triangle of H + shift I, D N square; dof a of particle i is row D i + a.
   const Matrix& lower() const { return matrix_; }
 
+  // y = (H + shift I) x. In 3D from the pairs' blocks, y_p += k (x_p - x_q), y_q -= k (x_p - x_q)
+  // over the keys in order after y = shift x, by SSE2 or AVX2 with the same bits (each element by
+  // the same operations in the same order, as in BlockLdlt); in 2D Eigen's product of lower().
+  void multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
+  // The kernel: AVX2 if `on` and the processor has it (the default), else SSE2 (for tests).
+  void use_avx2(bool on);
+
   // Particles counted as rattlers by the last assemble (0 without stabilize_rattlers).
   int rattlers() const { return rattlers_; }
   // Per particle, 1 for a rattler of the last assemble.
@@ -83,7 +90,14 @@ class ContactHessian {
   std::vector<std::uint32_t> queue_;
   int rattlers_ = 0;
   int size_ = -1;
+  double shift_ = 0.0;
   Matrix matrix_;
+  // 3D: each key's block by columns of 4 (the last value of each 0), and multiply()'s vectors
+  // by particles of 4.
+  std::vector<double> padded_;
+  mutable std::vector<double> x4_;
+  mutable std::vector<double> y4_;
+  bool avx2_ = true;
 };
 
 extern template class ContactHessian<2>;

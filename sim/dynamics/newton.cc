@@ -177,14 +177,13 @@ int preconditioned_cg(NewtonWorkspace<D>& ws, double tolerance, double particle_
     if (!(norm <= gate)) return false;
     return largest_particle_norm<D>(ws.residual) <= particle_tolerance;
   };
-  const auto h = ws.hessian.lower().template selfadjointView<Eigen::Lower>();
   ws.step.setZero(ws.rhs.size());
   ws.residual = ws.rhs;
   precondition(ws, ws.residual, ws.preconditioned);
   ws.direction = ws.preconditioned;
   double rz = ws.residual.dot(ws.preconditioned);
   for (int k = 1; k <= max_iterations; ++k) {
-    ws.product.noalias() = h * ws.direction;
+    ws.hessian.multiply(ws.direction, ws.product);
     const double curvature = ws.direction.dot(ws.product);
     if (curvature < 0.0 && rz > 0.0) return -k;
     if (!(curvature > 0.0) || !(rz > 0.0)) return 0;

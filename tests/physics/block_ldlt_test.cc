@@ -151,6 +151,28 @@ TEST(BlockLdltKernels, Avx2AndSse2GiveTheSameBits) {
   }
 }
 
+// ContactHessian::multiply from the pairs' blocks is the product with the assembled matrix (to
+// round-off: other sums of the same terms), and its SSE2 and AVX2 kernels give the same bits
+// (in 2D it is that product).
+TYPED_TEST(BlockLdltTest, HessianProductFromThePairsIsTheMatrixProduct) {
+  constexpr int D = TypeParam::value;
+  for (const double p_tilde : {0.05, 1e-3}) {
+    ContactHessian<D> h = hessian_of<D>(testing::jammed<D>(128, p_tilde, 3), kHessianShift);
+    const Eigen::VectorXd x = random_vector(h.lower().rows(), 5);
+    const Eigen::VectorXd exact = h.lower().template selfadjointView<Eigen::Lower>() * x;
+    Eigen::VectorXd wide;
+    h.multiply(x, wide);
+    // Each entry sums <~ 20 terms of size <~ K max|x|: round-off <~ 20 eps K max|x| ~ 4e-15
+    // max|x|. 2e-12 leaves a factor 500; a wrong or missing block gives ~ K max|x|.
+    EXPECT_LT((wide - exact).cwiseAbs().maxCoeff(), 2e-12 * x.cwiseAbs().maxCoeff()) << p_tilde;
+    h.use_avx2(false);
+    Eigen::VectorXd narrow;
+    h.multiply(x, narrow);
+    ASSERT_EQ(narrow.size(), wide.size());
+    EXPECT_EQ(std::memcmp(narrow.data(), wide.data(), sizeof(double) * wide.size()), 0);
+  }
+}
+
 TEST(BlockLdltErrors, RefusesWhatItCannotFactorise) {
   BlockLdlt<2> factor;
   // Rows not a multiple of D.
