@@ -9,6 +9,8 @@
 #include <string>
 #include <utility>
 
+#include "sim/dynamics/simd_pair.h"
+
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #define YS_BLOCK_LDLT_AVX2 1
@@ -27,17 +29,8 @@ namespace {
 // The AVX2 loads of L's columns take one value beyond each (the next column's first, or past the
 // last block: value_ has a spare one), which lands in the padding lane.
 
-using Pair = double __attribute__((vector_size(16)));
-
-inline Pair load2(const double* p) {
-  Pair v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-
-inline void store2(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
-
-inline Pair splat(double v) { return Pair{v, v}; }
+using simd::Pair;
+using simd::splat;
 
 // Y_r -= L(r, i) X over the blocks p in [begin, end) of column i (r = row[p]), X the columns of
 // Y_i.
@@ -50,11 +43,12 @@ void update_sse2(double* __restrict y, const int* __restrict row, const double* 
   for (int p = begin; p < end; ++p) {
     const double* v = value + 9 * p;
     double* t = y + 12 * row[p];
-    const Pair l0 = load2(v);
-    const Pair l1 = load2(v + 3);
-    const Pair l2 = load2(v + 6);
+    const Pair l0 = simd::load(v);
+    const Pair l1 = simd::load(v + 3);
+    const Pair l2 = simd::load(v + 6);
     for (int m = 0; m < 3; ++m) {
-      store2(t + 4 * m, load2(t + 4 * m) - ((l0 * b[0][m] + l1 * b[1][m]) + l2 * b[2][m]));
+      simd::store(t + 4 * m,
+                  simd::load(t + 4 * m) - ((l0 * b[0][m] + l1 * b[1][m]) + l2 * b[2][m]));
       t[4 * m + 2] -= (v[2] * x[4 * m] + v[5] * x[4 * m + 1]) + v[8] * x[4 * m + 2];
     }
   }
@@ -74,7 +68,8 @@ void forward_sse2(double* __restrict z, const int* __restrict start, const int* 
     for (int p = start[i]; p < start[i + 1]; ++p) {
       const double* v = value + 9 * p;
       double* t = z + 4 * row[p];
-      store2(t, load2(t) - ((load2(v) * a0 + load2(v + 3) * a1) + load2(v + 6) * a2));
+      simd::store(t, simd::load(t) -
+                         ((simd::load(v) * a0 + simd::load(v + 3) * a1) + simd::load(v + 6) * a2));
       t[2] -= (v[2] * zi0 + v[5] * zi1) + v[8] * zi2;
     }
   }
@@ -94,9 +89,9 @@ void backward_sse2(double* __restrict z, const int* __restrict start, const int*
     for (int p = start[i]; p < start[i + 1]; ++p) {
       const double* v = value + 9 * p;
       const double* t = z + 4 * row[p];
-      const Pair t01 = load2(t);
+      const Pair t01 = simd::load(t);
       for (int j = 0; j < 3; ++j) {
-        s01[j] += load2(v + 3 * j) * t01;
+        s01[j] += simd::load(v + 3 * j) * t01;
         s2[j] += v[3 * j + 2] * t[2];
       }
     }

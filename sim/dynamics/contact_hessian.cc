@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
-#include <cstring>
 
+#include "sim/dynamics/simd_pair.h"
 #include "sim/interaction/pair_loop.h"
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -174,17 +174,8 @@ bool ContactHessian<D>::assemble(const Configuration<D>& c, const NeighborList<D
 
 namespace {
 
-using Pair = double __attribute__((vector_size(16)));
-
-inline Pair load2(const double* p) {
-  Pair v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-
-inline void store2(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
-
-inline Pair splat(double v) { return Pair{v, v}; }
+using simd::Pair;
+using simd::splat;
 
 // y += the pairs' terms (3D, vectors and blocks by columns of 4): with d = x_p - x_q, each
 // element t(j) = (k(j, 0) d(0) + k(j, 1) d(1)) + k(j, 2) d(2), y_p(j) += t(j), y_q(j) -= t(j).
@@ -199,12 +190,13 @@ void pairs_sse2(const Key* __restrict key, const double* __restrict block, std::
     const double d0 = xp[0] - xq[0];
     const double d1 = xp[1] - xq[1];
     const double d2 = xp[2] - xq[2];
-    const Pair t01 = (load2(k) * splat(d0) + load2(k + 4) * splat(d1)) + load2(k + 8) * splat(d2);
+    const Pair t01 =
+        (simd::load(k) * splat(d0) + simd::load(k + 4) * splat(d1)) + simd::load(k + 8) * splat(d2);
     const double t2 = (k[2] * d0 + k[6] * d1) + k[10] * d2;
     double* yp = y + 4 * key[e].first;
     double* yq = y + 4 * key[e].second;
-    store2(yp, load2(yp) + t01);
-    store2(yq, load2(yq) - t01);
+    simd::store(yp, simd::load(yp) + t01);
+    simd::store(yq, simd::load(yq) - t01);
     yp[2] += t2;
     yq[2] -= t2;
   }

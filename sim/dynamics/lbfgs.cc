@@ -2,9 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <type_traits>
 #include <utility>
+
+#include "sim/dynamics/simd_pair.h"
 
 namespace sim {
 
@@ -36,18 +37,11 @@ double sum4(std::size_t count, Op op) {
   return (s0 + s1) + (s2 + s3);
 }
 
-// Two doubles in one SIMD register (GCC's and Clang's vector extension: SSE2 on x86-64, NEON
-// on AArch64), loaded and stored unaligned. The passes below keep their sums in the two lanes,
-// even and odd indices, and add the lanes at the end: a fixed order of additions.
-using Pair = double __attribute__((vector_size(16)));
-
-inline Pair load(const double* p) {
-  Pair v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-
-inline void store(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
+// The passes below keep their sums in the two lanes of a simd::Pair, even and odd indices, and
+// add the lanes at the end: a fixed order of additions.
+using simd::load;
+using simd::Pair;
+using simd::store;
 
 // Values per step of the passes that also reduce over particles: whole particles, so that
 // |v_i|^2 comes from the registers the pass holds (one particle per Pair in 2D, two particles in
