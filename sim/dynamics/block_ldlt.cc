@@ -11,9 +11,8 @@
 
 #include "sim/dynamics/simd_pair.h"
 
-#if defined(__x86_64__) && defined(__GNUC__)
+#ifdef YS_SIMD_AVX2
 #include <immintrin.h>
-#define YS_BLOCK_LDLT_AVX2 1
 #endif
 
 namespace sim {
@@ -99,7 +98,7 @@ void backward_sse2(double* __restrict z, const int* __restrict start, const int*
   }
 }
 
-#ifdef YS_BLOCK_LDLT_AVX2
+#ifdef YS_SIMD_AVX2
 [[gnu::target("avx2")]] void update_avx2(double* __restrict y, const int* __restrict row,
                                          const double* __restrict value, int begin, int end,
                                          const double* __restrict x) {
@@ -170,34 +169,20 @@ struct Kernels3 {
 };
 
 Kernels3 kernels3(bool avx2) {
-#ifdef YS_BLOCK_LDLT_AVX2
+#ifdef YS_SIMD_AVX2
   if (avx2) return {update_avx2, forward_avx2, backward_avx2};
 #endif
   (void)avx2;
   return {update_sse2, forward_sse2, backward_sse2};
 }
 
-bool cpu_has_avx2() {
-#ifdef YS_BLOCK_LDLT_AVX2
-  __builtin_cpu_init();  // in case this runs before the constructors that would have
-  return __builtin_cpu_supports("avx2");
-#else
-  return false;
-#endif
-}
-
 }  // namespace
-
-template <int D>
-BlockLdlt<D>::BlockLdlt() {
-  use_avx2(true);
-}
 
 template <int D>
 void BlockLdlt<D>::use_avx2(bool on) {
   // Only 3D has kernels of its own: in 2D a block column fills an SSE2 register, and Eigen's
   // products are the kernels.
-  avx2_ = on && D == 3 && cpu_has_avx2();
+  avx2_ = on && D == 3 && simd::cpu_has_avx2();
 }
 
 template <int D>

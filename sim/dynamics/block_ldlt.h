@@ -28,6 +28,8 @@
 #include <array>
 #include <vector>
 
+#include "sim/dynamics/simd_pair.h"
+
 namespace sim {
 
 template <int D>
@@ -35,8 +37,6 @@ class BlockLdlt {
  public:
   using Block = Eigen::Matrix<double, D, D>;
   using BlockVector = Eigen::Matrix<double, D, 1>;
-
-  BlockLdlt();
 
   // The AVX2 kernels if `on` and the processor has them (the default), else SSE2: the same
   // results bit for bit (for tests and benchmarks). Always off in 2D.
@@ -102,7 +102,7 @@ class BlockLdlt {
   long long non_positive_ = 0;
   double factor_flops_ = 0.0;
   double solve_flops_ = 0.0;
-  bool avx2_ = false;
+  bool avx2_ = D == 3 && simd::cpu_has_avx2();
   // Factorisation scratch: the blocks of row k being formed, and the solves' vector, by
   // particle, each block column padded to kLanes doubles (4 in 3D, 2 in 2D; what the padding
   // lane holds is never read).

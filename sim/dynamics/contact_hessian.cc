@@ -7,7 +7,7 @@
 #include "sim/dynamics/simd_pair.h"
 #include "sim/interaction/pair_loop.h"
 
-#if defined(__x86_64__) && defined(__GNUC__)
+#ifdef YS_SIMD_AVX2
 #include <immintrin.h>
 #endif
 
@@ -202,8 +202,7 @@ void pairs_sse2(const Key* __restrict key, const double* __restrict block, std::
   }
 }
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#define YS_CONTACT_HESSIAN_AVX2 1
+#ifdef YS_SIMD_AVX2
 [[gnu::target("avx2")]] void pairs_avx2(const Key* __restrict key, const double* __restrict block,
                                         std::size_t count, const double* __restrict x,
                                         double* __restrict y) {
@@ -227,7 +226,7 @@ void pairs_sse2(const Key* __restrict key, const double* __restrict block, std::
 
 template <int D>
 void ContactHessian<D>::use_avx2(bool on) {
-  avx2_ = on;
+  avx2_ = on && D == 3 && simd::cpu_has_avx2();
 }
 
 template <int D>
@@ -246,13 +245,15 @@ void ContactHessian<D>::multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) c
       x4_[4 * i + 3] = 0.0;
       y4_[4 * i + 3] = 0.0;
     }
-    bool wide = false;
-#ifdef YS_CONTACT_HESSIAN_AVX2
-    __builtin_cpu_init();
-    wide = avx2_ && __builtin_cpu_supports("avx2");
-    if (wide) pairs_avx2(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
+#ifdef YS_SIMD_AVX2
+    if (avx2_) {
+      pairs_avx2(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
+    } else {
+      pairs_sse2(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
+    }
+#else
+    pairs_sse2(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
 #endif
-    if (!wide) pairs_sse2(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
     y.resize(x.size());
     for (std::size_t i = 0; i < n; ++i) {
       for (int a = 0; a < 3; ++a) y[3 * i + a] = y4_[4 * i + a];

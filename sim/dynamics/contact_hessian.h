@@ -27,6 +27,7 @@
 #include <utility>
 #include <vector>
 
+#include "sim/dynamics/simd_pair.h"
 #include "sim/geometry/configuration.h"
 #include "sim/geometry/neighbor_list.h"
 #include "sim/geometry/vec.h"
@@ -51,7 +52,9 @@ class ContactHessian {
   // the same operations in the same order, as in BlockLdlt); in 2D Eigen's product of lower().
   void multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
   // The kernel: AVX2 if `on` and the processor has it (the default), else SSE2 (for tests).
+  // Always off in 2D.
   void use_avx2(bool on);
+  bool uses_avx2() const { return avx2_; }
 
   // Particles counted as rattlers by the last assemble (0 without stabilize_rattlers).
   int rattlers() const { return rattlers_; }
@@ -97,7 +100,7 @@ class ContactHessian {
   std::vector<double> padded_;
   mutable std::vector<double> x4_;
   mutable std::vector<double> y4_;
-  bool avx2_ = true;
+  bool avx2_ = D == 3 && simd::cpu_has_avx2();
 };
 
 extern template class ContactHessian<2>;

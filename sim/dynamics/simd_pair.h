@@ -2,11 +2,32 @@
 // passes, BlockLdlt's and ContactHessian's 3D kernels): GCC's and Clang's vector extension, SSE2
 // on x86-64 and NEON on AArch64, loaded and stored unaligned. Its arithmetic is lane by lane
 // IEEE, without fused multiply-adds unless the target has them and contraction is allowed.
+//
+// YS_SIMD_AVX2 is defined where kernels may also be compiled for AVX2 ([[gnu::target("avx2")]])
+// and chosen at run time with cpu_has_avx2().
 #pragma once
 
 #include <cstring>
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#define YS_SIMD_AVX2 1
+#endif
+
 namespace sim::simd {
+
+// Whether the processor runs AVX2, asked once (__builtin_cpu_init first, in case this runs
+// before the constructors that would have called it).
+inline bool cpu_has_avx2() {
+#ifdef YS_SIMD_AVX2
+  static const bool has = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") != 0;
+  }();
+  return has;
+#else
+  return false;
+#endif
+}
 
 using Pair = double __attribute__((vector_size(16)));
 

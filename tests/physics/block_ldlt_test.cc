@@ -1,7 +1,8 @@
 // BlockLdlt: the factorisation by particle blocks solves with contact Hessians of jammed
 // packings (2D and 3D) to round-off, refactorises new values on the analysed pattern, counts
 // the non-positive eigenvalues of an indefinite matrix exactly (Sylvester), keeps the stiff
-// components of particles that only the shift holds, and refuses input it cannot factorise.
+// components of particles that only the shift holds, and refuses input it cannot factorise; its
+// 3D SSE2 and AVX2 kernels, and ContactHessian's product, give the same bits.
 #include "sim/dynamics/block_ldlt.h"
 
 #include <gtest/gtest.h>
@@ -151,21 +152,22 @@ TEST(BlockLdltKernels, Avx2AndSse2GiveTheSameBits) {
   }
 }
 
-// ContactHessian::multiply from the pairs' blocks is the product with the assembled matrix (to
-// round-off: other sums of the same terms), and its SSE2 and AVX2 kernels give the same bits
-// (in 2D it is that product).
-TYPED_TEST(BlockLdltTest, HessianProductFromThePairsIsTheMatrixProduct) {
-  constexpr int D = TypeParam::value;
+// ContactHessian::multiply in 3D, from the pairs' blocks, is the product with the assembled
+// matrix (to round-off: other sums of the same terms), and its SSE2 and AVX2 kernels give the
+// same bits. (In 2D multiply is that product.)
+TEST(BlockLdltKernels, HessianProductFromThePairsIsTheMatrixProduct) {
   for (const double p_tilde : {0.05, 1e-3}) {
-    ContactHessian<D> h = hessian_of<D>(testing::jammed<D>(128, p_tilde, 3), kHessianShift);
+    ContactHessian<3> h = hessian_of<3>(testing::jammed<3>(128, p_tilde, 3), kHessianShift);
     const Eigen::VectorXd x = random_vector(h.lower().rows(), 5);
-    const Eigen::VectorXd exact = h.lower().template selfadjointView<Eigen::Lower>() * x;
+    const Eigen::VectorXd exact = h.lower().selfadjointView<Eigen::Lower>() * x;
     Eigen::VectorXd wide;
     h.multiply(x, wide);
     // Each entry sums <~ 20 terms of size <~ K max|x|: round-off <~ 20 eps K max|x| ~ 4e-15
     // max|x|. 2e-12 leaves a factor 500; a wrong or missing block gives ~ K max|x|.
     EXPECT_LT((wide - exact).cwiseAbs().maxCoeff(), 2e-12 * x.cwiseAbs().maxCoeff()) << p_tilde;
+    if (!h.uses_avx2()) continue;  // no AVX2 here: the SSE2 kernel alone, nothing to compare
     h.use_avx2(false);
+    ASSERT_FALSE(h.uses_avx2());
     Eigen::VectorXd narrow;
     h.multiply(x, narrow);
     ASSERT_EQ(narrow.size(), wide.size());
