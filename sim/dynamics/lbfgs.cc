@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <type_traits>
 #include <utility>
 
@@ -37,31 +38,58 @@ double sum4(std::size_t count, Op op) {
   return (s0 + s1) + (s2 + s3);
 }
 
-// The passes below keep their sums in the two lanes of a simd::Pair, even and odd indices, and
-// add the lanes at the end: a fixed order of additions.
-using simd::load;
-using simd::Pair;
-using simd::store;
+// The passes below keep their sums in the four lanes of a Quad (indices by their remainder
+// mod 4) and add the lanes at the end as (l0 + l1) + (l2 + l3): a fixed order of additions. Each
+// is compiled twice from one body, for SSE2 (the compiler makes each Quad operation two of
+// SSE2's) and for AVX2 (one each), chosen at run time: the same IEEE operations on every element
+// in the same order, without fused multiply-adds, so the same bits either way.
+using Quad = double __attribute__((vector_size(32)));
+
+// The helpers return Quads, which without AVX are returned differently (GCC's -Wpsabi, at every
+// call, and where templates are instantiated, at the end of the file): always inlined, in this
+// file alone, they are never called through an ABI, so the warning is off in this file.
+#pragma GCC diagnostic ignored "-Wpsabi"
+
+[[gnu::always_inline]] inline Quad load4(const double* p) {
+  Quad v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+[[gnu::always_inline]] inline void store4(double* p, const Quad& v) {
+  std::memcpy(p, &v, sizeof v);
+}
+
+[[gnu::always_inline]] inline Quad splat4(double v) { return Quad{v, v, v, v}; }
+
+[[gnu::always_inline]] inline double lanes_sum(const Quad& v) {
+  return (v[0] + v[1]) + (v[2] + v[3]);
+}
 
 // Values per step of the passes that also reduce over particles: whole particles, so that
-// |v_i|^2 comes from the registers the pass holds (one particle per Pair in 2D, two particles in
-// three Pairs in 3D).
+// |v_i|^2 comes from the registers the pass holds (two particles per Quad in 2D, four particles
+// in three Quads in 3D).
 template <int D>
-constexpr std::size_t kPairsPerStep = D == 2 ? 1 : 3;
+constexpr std::size_t kQuadsPerStep = D == 2 ? 1 : 3;
 
-// The largest |v_i|^2 of the particles whose values are in sq (v squared), kPairsPerStep<D>
-// Pairs, folded into m2.
+// The largest |v_i|^2 of the particles whose values are in sq (v squared), kQuadsPerStep<D>
+// Quads, folded into m2; each |v_i|^2 summed as (v_0^2 + v_1^2) + v_2^2.
 template <int D>
-inline double fold_largest(const Pair* sq, double m2) {
+[[gnu::always_inline]] inline double fold_largest(const Quad* sq, double m2) {
   static_assert(D == 2 || D == 3);
+  double p[4];
   if constexpr (D == 2) {
-    const double p = sq[0][0] + sq[0][1];
-    return p > m2 ? p : m2;
+    p[0] = sq[0][0] + sq[0][1];
+    p[1] = sq[0][2] + sq[0][3];
+    m2 = p[0] > m2 ? p[0] : m2;
+    return p[1] > m2 ? p[1] : m2;
   } else {
-    const double p0 = (sq[0][0] + sq[0][1]) + sq[1][0];
-    const double p1 = (sq[1][1] + sq[2][0]) + sq[2][1];
-    m2 = p0 > m2 ? p0 : m2;
-    return p1 > m2 ? p1 : m2;
+    p[0] = (sq[0][0] + sq[0][1]) + sq[0][2];
+    p[1] = (sq[0][3] + sq[1][0]) + sq[1][1];
+    p[2] = (sq[1][2] + sq[1][3]) + sq[2][0];
+    p[3] = (sq[2][1] + sq[2][2]) + sq[2][3];
+    for (double v : p) m2 = v > m2 ? v : m2;
+    return m2;
   }
 }
 
@@ -78,41 +106,42 @@ double largest_squared(const double* __restrict v, std::size_t first, std::size_
 }
 
 // x += c d over n values.
-[[gnu::noinline]] void pass_axpy(double* __restrict x, double c, const double* __restrict d,
-                                 std::size_t n) {
+[[gnu::always_inline]] inline void axpy_body(double* __restrict x, double c,
+                                             const double* __restrict d, std::size_t n) {
   for (std::size_t k = 0; k < n; ++k) x[k] += c * d[k];
 }
 
 // After a step of `applied` along d, with the new forces f: s = applied d, y = g_new - g and
 // g = g_new = -f over the n = D N values; returns s.y, and sets y.y and the largest |f_i|^2.
 template <int D>
-[[gnu::noinline]] double pass_pair(double* __restrict s, double* __restrict y, double* __restrict g,
-                                   const double* __restrict d, const double* __restrict f,
-                                   double applied, std::size_t n, double& yy_out, double& f2_out) {
-  constexpr std::size_t kPairs = kPairsPerStep<D>;
-  const Pair c = {applied, applied};
-  Pair sy = {0.0, 0.0};
-  Pair yy = {0.0, 0.0};
+[[gnu::always_inline]] inline double pair_body(double* __restrict s, double* __restrict y,
+                                               double* __restrict g, const double* __restrict d,
+                                               const double* __restrict f, double applied,
+                                               std::size_t n, double& yy_out, double& f2_out) {
+  constexpr std::size_t kQuads = kQuadsPerStep<D>;
+  const Quad c = splat4(applied);
+  Quad sy = splat4(0.0);
+  Quad yy = splat4(0.0);
   double f2 = 0.0;
   std::size_t k = 0;
-  for (; k + 2 * kPairs <= n; k += 2 * kPairs) {
-    Pair sq[kPairs];
-    for (std::size_t l = 0; l < kPairs; ++l) {
-      const std::size_t kl = k + 2 * l;
-      const Pair g_new = -load(f + kl);
-      const Pair sk = c * load(d + kl);
-      const Pair yk = g_new - load(g + kl);
-      store(s + kl, sk);
-      store(y + kl, yk);
-      store(g + kl, g_new);
+  for (; k + 4 * kQuads <= n; k += 4 * kQuads) {
+    Quad sq[kQuads];
+    for (std::size_t l = 0; l < kQuads; ++l) {
+      const std::size_t kl = k + 4 * l;
+      const Quad g_new = -load4(f + kl);
+      const Quad sk = c * load4(d + kl);
+      const Quad yk = g_new - load4(g + kl);
+      store4(s + kl, sk);
+      store4(y + kl, yk);
+      store4(g + kl, g_new);
       sy += sk * yk;
       yy += yk * yk;
       sq[l] = g_new * g_new;
     }
     f2 = fold_largest<D>(sq, f2);
   }
-  double sy_sum = sy[0] + sy[1];
-  double yy_sum = yy[0] + yy[1];
+  double sy_sum = lanes_sum(sy);
+  double yy_sum = lanes_sum(yy);
   const std::size_t done = k / D;  // particles whose largest force the loop took
   for (; k < n; ++k) {
     const double g_new = -f[k];
@@ -132,33 +161,33 @@ template <int D>
 
 // s_a.g and y_a.g for the K stored columns (s + offset[a], y + offset[a]).
 template <int K>
-[[gnu::noinline]] void pass_dots(const double* __restrict s, const double* __restrict y,
-                                 const std::size_t* offset, const double* __restrict g,
-                                 std::size_t n, double* sg, double* yg) {
+[[gnu::always_inline]] inline void dots_body(const double* __restrict s, const double* __restrict y,
+                                             const std::size_t* offset, const double* __restrict g,
+                                             std::size_t n, double* sg, double* yg) {
   const double* sa[K];
   const double* ya[K];
-  Pair ps[K];
-  Pair qs[K];
+  Quad ps[K];
+  Quad qs[K];
   for (int a = 0; a < K; ++a) {
     sa[a] = s + offset[a];
     ya[a] = y + offset[a];
-    ps[a] = Pair{0.0, 0.0};
-    qs[a] = Pair{0.0, 0.0};
+    ps[a] = splat4(0.0);
+    qs[a] = splat4(0.0);
   }
   std::size_t k = 0;
-  for (; k + 2 <= n; k += 2) {
-    const Pair gk = load(g + k);
+  for (; k + 4 <= n; k += 4) {
+    const Quad gk = load4(g + k);
     for (int a = 0; a < K; ++a) {
-      ps[a] += load(sa[a] + k) * gk;
-      qs[a] += load(ya[a] + k) * gk;
+      ps[a] += load4(sa[a] + k) * gk;
+      qs[a] += load4(ya[a] + k) * gk;
     }
   }
   for (int a = 0; a < K; ++a) {
-    double p = ps[a][0] + ps[a][1];
-    double q = qs[a][0] + qs[a][1];
-    if (k < n) {
-      p += sa[a][k] * g[k];
-      q += ya[a][k] * g[k];
+    double p = lanes_sum(ps[a]);
+    double q = lanes_sum(qs[a]);
+    for (std::size_t j = k; j < n; ++j) {
+      p += sa[a][j] * g[j];
+      q += ya[a][j] * g[j];
     }
     sg[a] = p;
     yg[a] = q;
@@ -168,39 +197,41 @@ template <int K>
 // d = cg g + sum_a (cs_a s_a + cy_a y_a) over the K stored columns; returns g.d and sets
 // largest2 to the largest |d_i|^2.
 template <int D, int K>
-[[gnu::noinline]] double pass_combine(const double* __restrict s, const double* __restrict y,
-                                      const std::size_t* offset, const double* cs, const double* cy,
-                                      double cg, const double* __restrict g, double* __restrict d,
-                                      std::size_t n, double& largest2) {
-  constexpr std::size_t kPairs = kPairsPerStep<D>;
+[[gnu::always_inline]] inline double combine_body(const double* __restrict s,
+                                                  const double* __restrict y,
+                                                  const std::size_t* offset, const double* cs,
+                                                  const double* cy, double cg,
+                                                  const double* __restrict g, double* __restrict d,
+                                                  std::size_t n, double& largest2) {
+  constexpr std::size_t kQuads = kQuadsPerStep<D>;
   const double* sa[K];
   const double* ya[K];
-  Pair ca[K];
-  Pair cb[K];
+  Quad ca[K];
+  Quad cb[K];
   for (int a = 0; a < K; ++a) {
     sa[a] = s + offset[a];
     ya[a] = y + offset[a];
-    ca[a] = Pair{cs[a], cs[a]};
-    cb[a] = Pair{cy[a], cy[a]};
+    ca[a] = splat4(cs[a]);
+    cb[a] = splat4(cy[a]);
   }
-  const Pair c = {cg, cg};
-  Pair slope = {0.0, 0.0};
+  const Quad c = splat4(cg);
+  Quad slope = splat4(0.0);
   double m2 = 0.0;
   std::size_t k = 0;
-  for (; k + 2 * kPairs <= n; k += 2 * kPairs) {
-    Pair sq[kPairs];
-    for (std::size_t l = 0; l < kPairs; ++l) {
-      const std::size_t kl = k + 2 * l;
-      const Pair gk = load(g + kl);
-      Pair v = c * gk;
-      for (int a = 0; a < K; ++a) v += ca[a] * load(sa[a] + kl) + cb[a] * load(ya[a] + kl);
-      store(d + kl, v);
+  for (; k + 4 * kQuads <= n; k += 4 * kQuads) {
+    Quad sq[kQuads];
+    for (std::size_t l = 0; l < kQuads; ++l) {
+      const std::size_t kl = k + 4 * l;
+      const Quad gk = load4(g + kl);
+      Quad v = c * gk;
+      for (int a = 0; a < K; ++a) v += ca[a] * load4(sa[a] + kl) + cb[a] * load4(ya[a] + kl);
+      store4(d + kl, v);
       slope += gk * v;
       sq[l] = v * v;
     }
     m2 = fold_largest<D>(sq, m2);
   }
-  double result = slope[0] + slope[1];
+  double result = lanes_sum(slope);
   const std::size_t done = k / D;  // particles whose largest |d_i| the loop took
   for (; k < n; ++k) {
     double v = cg * g[k];
@@ -211,6 +242,107 @@ template <int D, int K>
   const double rest = largest_squared<D>(d, done, n / D);
   largest2 = rest > m2 ? rest : m2;
   return result;
+}
+
+// The passes, by SSE2 and by AVX2: one body each, inlined into a function per instruction set.
+#ifdef YS_SIMD_AVX2
+#define YS_LBFGS_AVX2 [[gnu::noinline, gnu::target("avx2")]]
+#endif
+
+[[gnu::noinline]] void axpy_sse2(double* __restrict x, double c, const double* __restrict d,
+                                 std::size_t n) {
+  axpy_body(x, c, d, n);
+}
+
+template <int D>
+[[gnu::noinline]] double pair_sse2(double* __restrict s, double* __restrict y, double* __restrict g,
+                                   const double* __restrict d, const double* __restrict f,
+                                   double applied, std::size_t n, double& yy, double& f2) {
+  return pair_body<D>(s, y, g, d, f, applied, n, yy, f2);
+}
+
+template <int K>
+[[gnu::noinline]] void dots_sse2(const double* __restrict s, const double* __restrict y,
+                                 const std::size_t* offset, const double* __restrict g,
+                                 std::size_t n, double* sg, double* yg) {
+  dots_body<K>(s, y, offset, g, n, sg, yg);
+}
+
+template <int D, int K>
+[[gnu::noinline]] double combine_sse2(const double* __restrict s, const double* __restrict y,
+                                      const std::size_t* offset, const double* cs, const double* cy,
+                                      double cg, const double* __restrict g, double* __restrict d,
+                                      std::size_t n, double& largest2) {
+  return combine_body<D, K>(s, y, offset, cs, cy, cg, g, d, n, largest2);
+}
+
+#ifdef YS_SIMD_AVX2
+YS_LBFGS_AVX2 void axpy_avx2(double* __restrict x, double c, const double* __restrict d,
+                             std::size_t n) {
+  axpy_body(x, c, d, n);
+}
+
+template <int D>
+YS_LBFGS_AVX2 double pair_avx2(double* __restrict s, double* __restrict y, double* __restrict g,
+                               const double* __restrict d, const double* __restrict f,
+                               double applied, std::size_t n, double& yy, double& f2) {
+  return pair_body<D>(s, y, g, d, f, applied, n, yy, f2);
+}
+
+template <int K>
+YS_LBFGS_AVX2 void dots_avx2(const double* __restrict s, const double* __restrict y,
+                             const std::size_t* offset, const double* __restrict g, std::size_t n,
+                             double* sg, double* yg) {
+  dots_body<K>(s, y, offset, g, n, sg, yg);
+}
+
+template <int D, int K>
+YS_LBFGS_AVX2 double combine_avx2(const double* __restrict s, const double* __restrict y,
+                                  const std::size_t* offset, const double* cs, const double* cy,
+                                  double cg, const double* __restrict g, double* __restrict d,
+                                  std::size_t n, double& largest2) {
+  return combine_body<D, K>(s, y, offset, cs, cy, cg, g, d, n, largest2);
+}
+#undef YS_LBFGS_AVX2
+#endif
+
+void pass_axpy(bool avx2, double* x, double c, const double* d, std::size_t n) {
+#ifdef YS_SIMD_AVX2
+  if (avx2) return axpy_avx2(x, c, d, n);
+#endif
+  (void)avx2;
+  axpy_sse2(x, c, d, n);
+}
+
+template <int D>
+double pass_pair(bool avx2, double* s, double* y, double* g, const double* d, const double* f,
+                 double applied, std::size_t n, double& yy, double& f2) {
+#ifdef YS_SIMD_AVX2
+  if (avx2) return pair_avx2<D>(s, y, g, d, f, applied, n, yy, f2);
+#endif
+  (void)avx2;
+  return pair_sse2<D>(s, y, g, d, f, applied, n, yy, f2);
+}
+
+template <int K>
+void pass_dots(bool avx2, const double* s, const double* y, const std::size_t* offset,
+               const double* g, std::size_t n, double* sg, double* yg) {
+#ifdef YS_SIMD_AVX2
+  if (avx2) return dots_avx2<K>(s, y, offset, g, n, sg, yg);
+#endif
+  (void)avx2;
+  dots_sse2<K>(s, y, offset, g, n, sg, yg);
+}
+
+template <int D, int K>
+double pass_combine(bool avx2, const double* s, const double* y, const std::size_t* offset,
+                    const double* cs, const double* cy, double cg, const double* g, double* d,
+                    std::size_t n, double& largest2) {
+#ifdef YS_SIMD_AVX2
+  if (avx2) return combine_avx2<D, K>(s, y, offset, cs, cy, cg, g, d, n, largest2);
+#endif
+  (void)avx2;
+  return combine_sse2<D, K>(s, y, offset, cs, cy, cg, g, d, n, largest2);
 }
 
 // Calls f(std::integral_constant<int, K>{}) for K = k in [1, LbfgsMemory::kMaxMemory].
@@ -264,7 +396,7 @@ double LbfgsMemory::direction(double gamma, const double* g, double* d, double& 
   double sg[kMaxMemory];
   double yg[kMaxMemory];
   with_count(k, [&](auto count) {
-    pass_dots<decltype(count)::value>(s_.data(), y_.data(), offset, g, dofs_, sg, yg);
+    pass_dots<decltype(count)::value>(avx2_, s_.data(), y_.data(), offset, g, dofs_, sg, yg);
   });
   if (pending_) {
     // The newest pair's entries with the older ones: s_a.y_new = s_a.g - s_a.g_old and
@@ -304,8 +436,8 @@ double LbfgsMemory::direction(double gamma, const double* g, double* d, double& 
   }
   double slope = 0.0;
   with_count(k, [&](auto count) {
-    slope = pass_combine<D, decltype(count)::value>(s_.data(), y_.data(), offset, cs, cy, -gamma, g,
-                                                    d, dofs_, largest2);
+    slope = pass_combine<D, decltype(count)::value>(avx2_, s_.data(), y_.data(), offset, cs, cy,
+                                                    -gamma, g, d, dofs_, largest2);
   });
   return slope;
 }
@@ -330,6 +462,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
   const std::size_t dofs = D * n;
   LbfgsMemory& memory = ws.memory;
   memory.reset(params.memory, dofs);
+  const bool avx2 = memory.uses_avx2();
   ws.g.resize(dofs);
   ws.d.resize(dofs);
   // Flat views of the coordinates (Vec<D> is D contiguous doubles). The vector work of an
@@ -386,7 +519,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
       applied = 0.0;
       for (int tries = 0; tries <= params.max_backtracks; ++tries) {
         const double delta = alpha - applied;
-        pass_axpy(x, delta, d, dofs);
+        pass_axpy(avx2, x, delta, d, dofs);
         system.note_moved(std::abs(delta) * step_max);
         applied = alpha;
         const double e = system.evaluate_energy();
@@ -412,7 +545,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
       }
       if (!accepted) {
         // Back to the start of the line search (up to round-off), forces evaluated there.
-        pass_axpy(x, -applied, d, dofs);
+        pass_axpy(avx2, x, -applied, d, dofs);
         system.note_moved(applied * step_max);
         energy = system.evaluate_energy();
         fmax = system.max_force();
@@ -428,7 +561,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
       const double* f = force();
       double yy = 0.0;
       double f2 = 0.0;  // largest |F_i|^2
-      const double sy = pass_pair<D>(s, y, g, d, f, applied, dofs, yy, f2);
+      const double sy = pass_pair<D>(avx2, s, y, g, d, f, applied, dofs, yy, f2);
       fmax = std::sqrt(f2);
       if (!std::isfinite(fmax)) return finish(false, "non-finite force");
       if (sy > 0.0 && yy > 0.0) {

@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "sim/dynamics/relax_result.h"
+#include "sim/dynamics/simd_pair.h"
 #include "sim/dynamics/system.h"
 
 namespace sim {
@@ -66,6 +67,12 @@ class LbfgsMemory {
   }
   int stored() const { return stored_; }
 
+  // The passes over the coordinates (the direction's, and lbfgs_relax's) by AVX2 if `on` and
+  // the processor has it (the default), else by SSE2: the same results bit for bit (for tests
+  // and benchmarks).
+  void use_avx2(bool on) { avx2_ = on && simd::cpu_has_avx2(); }
+  bool uses_avx2() const { return avx2_; }
+
   // Where the next pair's s and y are written (columns not among the stored ones).
   double* next_s() { return s_.data() + static_cast<std::size_t>(next_slot()) * dofs_; }
   double* next_y() { return y_.data() + static_cast<std::size_t>(next_slot()) * dofs_; }
@@ -85,7 +92,8 @@ class LbfgsMemory {
   int memory_ = 0;
   int slots_ = 0;  // memory + 1: the spare column takes the pair being written
   int stored_ = 0;
-  bool pending_ = false;       // the newest pair's cross terms are still to be formed
+  bool pending_ = false;  // the newest pair's cross terms are still to be formed
+  bool avx2_ = simd::cpu_has_avx2();
   int slot_[kMaxMemory] = {};  // the stored pairs' columns, oldest first
   std::vector<double> s_;      // slots columns of dofs values each
   std::vector<double> y_;

@@ -88,20 +88,25 @@ TYPED_TEST(Lbfgs, FindsTheMinimumFireFinds) {
   this->RecordProperty("fire_evaluations", std::to_string(rf.force_evaluations));
 }
 
-TEST(LbfgsDirection, IsTheBfgsInverseHessianTimesTheGradient) {
+class LbfgsDirection : public ::testing::TestWithParam<bool> {};
+
+TEST_P(LbfgsDirection, IsTheBfgsInverseHessianTimesTheGradient) {
   // The compact form against the BFGS update written out as dense matrices,
   //   H <- (I - rho s y^T) H (I - rho y s^T) + rho s s^T  from H = gamma I, oldest pair first,
   // over the last kMemory of kPairs pairs (so the ring has wrapped and dropped pairs), each pair
   // made as lbfgs_relax makes it: y the change of the gradient between two directions. One pair
-  // with s.y <= 0 is written and not kept, as lbfgs_relax does.
-  constexpr int kD = 3;  // 3 particles: an odd count, so the passes' remainder runs too
-  constexpr std::size_t kDofs = 9;
+  // with s.y <= 0 is written and not kept, as lbfgs_relax does. By the AVX2 passes and by the
+  // SSE2 ones (where the processor has no AVX2, both are SSE2).
+  // 5 particles: the passes' loop takes 4 (12 values), the remainder the fifth.
+  constexpr int kD = 3;
+  constexpr std::size_t kDofs = 15;
   constexpr int kMemory = 3;
   constexpr int kPairs = 6;
   constexpr double kGamma = 0.37;
   std::mt19937_64 rng(3);
   auto uniform = [&]() { return 2.0 * unit_random(rng) - 1.0; };
   LbfgsMemory memory;
+  memory.use_avx2(GetParam());
   memory.reset(kMemory, kDofs);
   Eigen::VectorXd g(kDofs);
   for (auto& v : g) v = uniform();
@@ -157,6 +162,38 @@ TEST(LbfgsDirection, IsTheBfgsInverseHessianTimesTheGradient) {
   memory.clear();
   memory.direction<kD>(kGamma, g.data(), d.data(), largest2);
   for (std::size_t k = 0; k < kDofs; ++k) EXPECT_EQ(d[k], -kGamma * g[k]);
+}
+
+INSTANTIATE_TEST_SUITE_P(Passes, LbfgsDirection, ::testing::Values(false, true),
+                         [](const ::testing::TestParamInfo<bool>& p) {
+                           return std::string(p.param ? "Avx2" : "Sse2");
+                         });
+
+TYPED_TEST(Lbfgs, Avx2AndSse2GiveTheSameBits) {
+  constexpr int D = TypeParam::value;
+  // The passes by AVX2 and by SSE2 do the same operations on every value in the same order, so
+  // a relaxation through contact changes (deep overlaps, some hundred iterations) takes the
+  // same path to the same positions, bit for bit. N = 32 in 2D is 64 values, in 3D 96: the
+  // passes' loops run whole, the remainders with N = 33.
+  if (!simd::cpu_has_avx2()) GTEST_SKIP() << "no AVX2 here to compare with SSE2";
+  for (int n : {kN, kN + 1}) {
+    const Configuration<D> start = random_placement<D>(n, 1.4, D == 2 ? 0.9 : 0.7, 5);
+    System<D> sse2 = system_of(start);
+    System<D> avx2 = system_of(start);
+    LbfgsWorkspace ws_sse2;
+    LbfgsWorkspace ws_avx2;
+    ws_sse2.memory.use_avx2(false);
+    ws_avx2.memory.use_avx2(true);
+    ASSERT_FALSE(ws_sse2.memory.uses_avx2());
+    ASSERT_TRUE(ws_avx2.memory.uses_avx2());
+    const RelaxResult a = lbfgs_relax(sse2, LbfgsParams{}, kTightForceTol, 1000000, ws_sse2);
+    const RelaxResult b = lbfgs_relax(avx2, LbfgsParams{}, kTightForceTol, 1000000, ws_avx2);
+    ASSERT_TRUE(a.converged) << a.reason;
+    EXPECT_EQ(a.iterations, b.iterations) << n;
+    EXPECT_EQ(a.force_evaluations, b.force_evaluations) << n;
+    EXPECT_EQ(a.max_force, b.max_force) << n;
+    for (int i = 0; i < n; ++i) EXPECT_EQ(sse2.config.position[i], avx2.config.position[i]) << i;
+  }
 }
 
 TYPED_TEST(Lbfgs, RelaxesDeepOverlaps) {
