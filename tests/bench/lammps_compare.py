@@ -10,9 +10,9 @@ the same strain steps by
   - yieldscale simulate --from: FIRE with the predictor (default), without it, and at the
     default tolerance,
 each repeated; a run of 0 steps of each program gives the start-up cost to subtract. Further
-packings of each case (--packings, seeds 2..K) are sheared the same way by LAMMPS CG and FIRE
-and yieldscale FIRE and Newton at the matched tolerance: after the first plastic event the cost
-depends on the packing's path.
+packings of each case (seeds 2..K, K = 3 at p~ = 0.05 and 6 at 1e-3, or --packings K) are
+sheared the same way by LAMMPS CG and FIRE and yieldscale FIRE and Newton at the matched
+tolerance: after the first plastic event the cost depends on the packing's path.
 
 Tolerances. LAMMPS stops when the 2-norm of the whole force vector is below ftol (absolute);
 yieldscale when the largest per-particle force is below force_tol * p (D_s = 1). Since
@@ -40,6 +40,17 @@ CASES = [  # (dimension, N, p~, strain steps): fewer steps for the two slow case
     (2, 1024, 0.05, 100), (2, 1024, 1e-3, 50),
     (3, 512, 0.05, 100), (3, 512, 1e-3, 50),
 ]
+# Packings per case (seeds 1..K) unless --packings is given: at p~ = 1e-3 most strain steps of
+# the larger systems cross plastic events, and which minimum an instability ends in, and so
+# the cost of the steps after it, changes with the last bits of either program's arithmetic
+# (one avalanche of 3D N = 512 took 7.8k L-BFGS iterations on one path and a few hundred on
+# another): there the median needs more packings than where events are rare.
+PACKINGS_RARE_EVENTS = 3
+PACKINGS_MANY_EVENTS = 6
+
+
+def default_packings(p):
+    return PACKINGS_MANY_EVENTS if p < 0.01 else PACKINGS_RARE_EVENTS
 SPLIT_VARIANTS = ("lmp_cg", "lmp_fire", "ys", "ys_newton")
 FLOOR_EVALS = 20     # median evaluations per rising step read as 'a handful' in the text
 TIGHT_PTOL = 1e-6    # pressure band of the extra mu check (both programs)
@@ -537,9 +548,16 @@ def write_report(path, results, micro, ys_kernel, meta):
       f"machine is shared). yieldscale {meta['git']}, {meta['lammps']}. "
       f"Total run time {meta['runtime']:.0f} s.")
     w("")
-    k = max(len(case_packings(c)) for c in results)
-    others = ("" if k == 1 else "; the section 'Other packings' adds seed"
-              + (" 2" if k == 2 else f"s 2-{k}"))
+    counts = sorted({len(case_packings(c)) for c in results})
+    k = counts[-1]
+    if k == 1:
+        others = ""
+    elif len(counts) == 1:
+        others = "; the section 'Other packings' adds seed" + (" 2" if k == 2 else f"s 2-{k}")
+    else:
+        others = ("; the section 'Other packings' adds seeds 2 to "
+                  + " or ".join(str(c) for c in counts if c > 1)
+                  + " (the summary's column 'packings')")
     w("Each case: one packing prepared by yieldscale (seed 1, force_tol 6.25e-9, pressure within "
       f"1e-8 relative{others}), exported, converted to atom_style atomic, and sheared from "
       "that same file by both "
@@ -975,8 +993,10 @@ def main():
     ap.add_argument("--lmp", default="lmp")
     ap.add_argument("--steps", type=int, help="strain steps of every case (default: per case)")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--packings", type=int, default=3,
-                    help="packings per case (seeds 1..K; the detailed tables are seed 1's)")
+    ap.add_argument("--packings", type=int,
+                    help="packings per case (seeds 1..K; the detailed tables are seed 1's; "
+                         f"default {PACKINGS_RARE_EVENTS} at p~ = 0.05 and "
+                         f"{PACKINGS_MANY_EVENTS} at 1e-3)")
     ap.add_argument("--micro-steps", type=int, default=5000)
     ap.add_argument("--micro-repeats", type=int, default=5)
     ap.add_argument("--cases", help="comma-separated indices into the case list (testing)")
@@ -998,7 +1018,7 @@ def main():
         return
     if not args.work:
         ap.error("--work is required")
-    if args.packings < 1:
+    if args.packings is not None and args.packings < 1:
         ap.error("--packings must be at least 1")
     t_start = time.time()
     load_start = bl.load_average()
@@ -1021,7 +1041,7 @@ def main():
     for d, n, p, steps in cases:
         bl.log(f"case {case_name(d, n, p)}")
         results.append(measure_case(r, d, n, p, args.steps or steps, args.repeats,
-                                    args.packings))
+                                    args.packings or default_packings(p)))
     bl.log("pair-loop micro benchmark")
     micro = {}
     for d, n in ((2, 1024), (3, 512)):
