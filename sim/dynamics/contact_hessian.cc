@@ -222,6 +222,16 @@ void pairs_sse2(const Key* __restrict key, const double* __restrict block, std::
 }
 #endif
 
+using PairsKernel = void (*)(const Key*, const double*, std::size_t, const double*, double*);
+
+PairsKernel pairs_kernel(bool avx2) {
+#ifdef YS_SIMD_AVX2
+  if (avx2) return pairs_avx2;
+#endif
+  (void)avx2;
+  return pairs_sse2;
+}
+
 }  // namespace
 
 template <int D>
@@ -245,15 +255,7 @@ void ContactHessian<D>::multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) c
       x4_[4 * i + 3] = 0.0;
       y4_[4 * i + 3] = 0.0;
     }
-#ifdef YS_SIMD_AVX2
-    if (avx2_) {
-      pairs_avx2(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
-    } else {
-      pairs_sse2(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
-    }
-#else
-    pairs_sse2(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
-#endif
+    pairs_kernel(avx2_)(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
     y.resize(x.size());
     for (std::size_t i = 0; i < n; ++i) {
       for (int a = 0; a < 3; ++a) y[3 * i + a] = y4_[4 * i + a];

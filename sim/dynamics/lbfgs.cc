@@ -81,16 +81,15 @@ template <int D>
   if constexpr (D == 2) {
     p[0] = sq[0][0] + sq[0][1];
     p[1] = sq[0][2] + sq[0][3];
-    m2 = p[0] > m2 ? p[0] : m2;
-    return p[1] > m2 ? p[1] : m2;
   } else {
     p[0] = (sq[0][0] + sq[0][1]) + sq[0][2];
     p[1] = (sq[0][3] + sq[1][0]) + sq[1][1];
     p[2] = (sq[1][2] + sq[1][3]) + sq[2][0];
     p[3] = (sq[2][1] + sq[2][2]) + sq[2][3];
-    for (double v : p) m2 = v > m2 ? v : m2;
-    return m2;
   }
+  constexpr int kParticles = D == 2 ? 2 : 4;
+  for (int i = 0; i < kParticles; ++i) m2 = p[i] > m2 ? p[i] : m2;
+  return m2;
 }
 
 // The largest |v_i|^2 over the particles' D-vectors v_i, particles [first, last).
