@@ -203,58 +203,36 @@ void BlockLdlt<D>::Pivot::apply(M& y) const {
 }
 
 template <int D>
-void BlockLdlt<D>::analyze(const Eigen::SparseMatrix<double>& lower) {
-  const int m = static_cast<int>(lower.rows());
-  if (lower.cols() != m || m % D != 0) {
-    throw std::invalid_argument("BlockLdlt: a square matrix of D N rows is needed, got " +
-                                std::to_string(lower.rows()) + " x " +
-                                std::to_string(lower.cols()));
+void BlockLdlt<D>::order(const std::vector<int>& block_start, const std::vector<int>& block_row) {
+  const int n = static_cast<int>(block_start.size()) - 1;
+  std::vector<Eigen::Triplet<double>> edges;
+  edges.reserve(2 * block_row.size());
+  for (int b = 0; b < n; ++b) {
+    edges.emplace_back(b, b, 1.0);
+    for (int q = block_start[b]; q < block_start[b + 1]; ++q) {
+      const int a = block_row[q];
+      if (a == b) continue;
+      edges.emplace_back(a, b, 1.0);
+      edges.emplace_back(b, a, 1.0);
+    }
   }
-  const int n = m / D;
-  n_ = n;
+  Eigen::SparseMatrix<double> graph(n, n);
+  graph.setFromTriplets(edges.begin(), edges.end());
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> permutation;
+  Eigen::AMDOrdering<int>()(graph, permutation);
+  old_of_.assign(permutation.indices().data(), permutation.indices().data() + n);
+  ++orderings_;
+}
+
+template <int D>
+void BlockLdlt<D>::symbolic(const Eigen::SparseMatrix<double>& lower,
+                            const std::vector<int>& block_start,
+                            const std::vector<int>& block_row) {
+  const int n = n_;
   const int* outer = lower.outerIndexPtr();
   const int* inner = lower.innerIndexPtr();
-  const int* nnz = lower.innerNonZeroPtr();  // null when compressed
+  const int* nnz = lower.innerNonZeroPtr();
   auto column_end = [&](int c) { return nnz ? outer[c] + nnz[c] : outer[c + 1]; };
-
-  // The lower block pattern, by block columns (old numbering), and the graph for AMD.
-  std::vector<int> block_start(n + 1, 0);
-  std::vector<int> block_row;
-  std::vector<int> mark(n, -1);
-  for (int b = 0; b < n; ++b) {
-    block_start[b] = static_cast<int>(block_row.size());
-    for (int c = D * b; c < D * b + D; ++c) {
-      for (int q = outer[c]; q < column_end(c); ++q) {
-        const int a = inner[q] / D;
-        if (a < b) {
-          throw std::invalid_argument("BlockLdlt: an entry above the diagonal");
-        }
-        if (mark[a] != b) {
-          mark[a] = b;
-          block_row.push_back(a);
-        }
-      }
-    }
-  }
-  block_start[n] = static_cast<int>(block_row.size());
-  {
-    std::vector<Eigen::Triplet<double>> edges;
-    edges.reserve(2 * block_row.size());
-    for (int b = 0; b < n; ++b) {
-      edges.emplace_back(b, b, 1.0);
-      for (int q = block_start[b]; q < block_start[b + 1]; ++q) {
-        const int a = block_row[q];
-        if (a == b) continue;
-        edges.emplace_back(a, b, 1.0);
-        edges.emplace_back(b, a, 1.0);
-      }
-    }
-    Eigen::SparseMatrix<double> graph(n, n);
-    graph.setFromTriplets(edges.begin(), edges.end());
-    Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> order;
-    Eigen::AMDOrdering<int>()(graph, order);
-    old_of_.assign(order.indices().data(), order.indices().data() + n);
-  }
   std::vector<int> new_of(n);
   for (int k = 0; k < n; ++k) new_of[old_of_[k]] = k;
 
@@ -340,6 +318,55 @@ void BlockLdlt<D>::analyze(const Eigen::SparseMatrix<double>& lower) {
     solve_flops_ += 2.0 * c * D * D;
   }
   solve_flops_ += static_cast<double>(n) * D * D;
+}
+
+template <int D>
+void BlockLdlt<D>::analyze(const Eigen::SparseMatrix<double>& lower, bool keep_ordering) {
+  const int m = static_cast<int>(lower.rows());
+  if (lower.cols() != m || m % D != 0) {
+    throw std::invalid_argument("BlockLdlt: a square matrix of D N rows is needed, got " +
+                                std::to_string(lower.rows()) + " x " +
+                                std::to_string(lower.cols()));
+  }
+  const int n = m / D;
+  n_ = n;
+  const int* outer = lower.outerIndexPtr();
+  const int* inner = lower.innerIndexPtr();
+  const int* nnz = lower.innerNonZeroPtr();  // null when compressed
+  auto column_end = [&](int c) { return nnz ? outer[c] + nnz[c] : outer[c + 1]; };
+
+  // The lower block pattern, by block columns (old numbering), and the graph for AMD.
+  std::vector<int> block_start(n + 1, 0);
+  std::vector<int> block_row;
+  std::vector<int> mark(n, -1);
+  for (int b = 0; b < n; ++b) {
+    block_start[b] = static_cast<int>(block_row.size());
+    for (int c = D * b; c < D * b + D; ++c) {
+      for (int q = outer[c]; q < column_end(c); ++q) {
+        const int a = inner[q] / D;
+        if (a < b) {
+          throw std::invalid_argument("BlockLdlt: an entry above the diagonal");
+        }
+        if (mark[a] != b) {
+          mark[a] = b;
+          block_row.push_back(a);
+        }
+      }
+    }
+  }
+  block_start[n] = static_cast<int>(block_row.size());
+  // The kept ordering, unless the factorisation it gives costs kReorderGrowth times what the
+  // ordering's own pattern cost.
+  const bool keep = keep_ordering && static_cast<int>(old_of_.size()) == n && ordered_flops_ > 0.0;
+  bool ordered = !keep;
+  if (ordered) order(block_start, block_row);
+  symbolic(lower, block_start, block_row);
+  if (!ordered && factor_flops_ > kReorderGrowth * ordered_flops_) {
+    order(block_start, block_row);
+    symbolic(lower, block_start, block_row);
+    ordered = true;
+  }
+  if (ordered) ordered_flops_ = factor_flops_;
   row_.resize(column_start_[n]);
   value_.resize(column_start_[n] + 1);  // + 1: the AVX2 kernels read one value past a block
   value_.back().setZero();

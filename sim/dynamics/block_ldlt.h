@@ -45,8 +45,17 @@ class BlockLdlt {
 
   // Orders and analyses the block pattern of `lower`, the lower triangle (diagonal included) of
   // a symmetric matrix of D N rows whose non-zeros lie in D x D blocks. The factorisation of
-  // any matrix with this scalar pattern may follow.
-  void analyze(const Eigen::SparseMatrix<double>& lower);
+  // any matrix with this scalar pattern may follow. With keep_ordering the particles' order of
+  // the last analysis (of as many particles) is kept where the factorisation it gives costs at
+  // most kReorderGrowth times what it cost on the pattern it was computed for (AMD orders
+  // again otherwise): after a few contacts are made or broken the old order fills in about as
+  // little, and AMD costs about a fifth of a factorisation in 3D, as much as one in 2D.
+  void analyze(const Eigen::SparseMatrix<double>& lower, bool keep_ordering = false);
+  static constexpr double kReorderGrowth = 1.1;
+  // AMD orderings computed by analyze().
+  long long orderings() const { return orderings_; }
+  // The next analyze() orders afresh (what it then does is a function of the pattern alone).
+  void forget_ordering() { ordered_flops_ = 0.0; }
 
   // Factorises a matrix with the analysed pattern. False if a pivot is zero or not finite.
   bool factorize(const Eigen::SparseMatrix<double>& lower);
@@ -66,7 +75,13 @@ class BlockLdlt {
   long long block_nonzeros() const { return static_cast<long long>(row_.size()); }
 
  private:
-  int n_ = 0;                      // particles
+  void order(const std::vector<int>& block_start, const std::vector<int>& block_row);
+  void symbolic(const Eigen::SparseMatrix<double>& lower, const std::vector<int>& block_start,
+                const std::vector<int>& block_row);
+
+  int n_ = 0;  // particles
+  long long orderings_ = 0;
+  double ordered_flops_ = 0.0;     // factorisation_flops() of the pattern old_of_ was made for
   std::vector<int> old_of_;        // old_of_[new] = old particle
   std::vector<int> parent_;        // elimination tree
   std::vector<int> column_start_;  // of L's columns in row_ and value_ (size n_ + 1)

@@ -319,7 +319,7 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
       ws.factored = false;
       if (!assembled) assemble();
       if (!ws.analyzed) {
-        ws.factor.analyze(ws.hessian.lower());
+        ws.factor.analyze(ws.hessian.lower(), params.keep_ordering);
         ws.analyzed = true;
         ++ws.analyses;
       }

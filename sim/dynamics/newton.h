@@ -118,6 +118,9 @@ struct NewtonParams {
   // about 0.9x (docs/benchmarks.md).
   double chord_ratio = 1e-2;
   int max_pcg_iterations = 20;
+  // A new pattern of touching pairs is analysed with the particles' order of the last analysis
+  // (BlockLdlt::analyze, keep_ordering) where that does not fill in much more.
+  bool keep_ordering = true;
   // Columns of the low-rank correction of the kept factorisation (0: no correction), used only
   // where a factorisation costs at least correction_cost_ratio solves (counted in flops; see
   // NewtonWorkspace::factor_cost_ratio).
@@ -189,10 +192,12 @@ struct NewtonWorkspace {
   LowRankUpdate correction;
   Eigen::VectorXd column;  // scratch: one dense column of W
 
-  // Forgets the factorisation and the analysis (the counters and allocations stay).
+  // Forgets the factorisation, the analysis and the ordering (the counters and allocations
+  // stay).
   void reset() {
     factored = false;
     analyzed = false;
+    factor.forget_ordering();
     correction.clear();
   }
   std::vector<Vec<D>> start_position;

@@ -1,13 +1,15 @@
 // BlockLdlt: the factorisation by particle blocks solves with contact Hessians of jammed
 // packings (2D and 3D) to round-off, refactorises new values on the analysed pattern, counts
 // the non-positive eigenvalues of an indefinite matrix exactly (Sylvester), keeps the stiff
-// components of particles that only the shift holds, and refuses input it cannot factorise; its
+// components of particles that only the shift holds, keeps its ordering for a nearby pattern
+// (and orders again where that would fill in far more), and refuses input it cannot factorise; its
 // 3D SSE2 and AVX2 kernels, and ContactHessian's product, give the same bits.
 #include "sim/dynamics/block_ldlt.h"
 
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cstring>
 #include <limits>
 #include <random>
@@ -94,6 +96,72 @@ TYPED_TEST(BlockLdltTest, RefactorisesNewValuesOnTheAnalysedPattern) {
   Eigen::SparseMatrix<double> fewer = h.lower();
   fewer.prune([](Eigen::Index row, Eigen::Index col, double) { return row == col; });
   EXPECT_THROW(factor.factorize(fewer), std::invalid_argument);
+}
+
+// x = A^-1 b by a fresh factor of `a` (its own ordering).
+template <int D>
+Eigen::VectorXd fresh_solve(const Eigen::SparseMatrix<double>& a, const Eigen::VectorXd& b) {
+  BlockLdlt<D> factor;
+  factor.analyze(a);
+  EXPECT_TRUE(factor.factorize(a));
+  Eigen::VectorXd x;
+  factor.solve(b, x);
+  return x;
+}
+
+bool same_bits(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0;
+}
+
+TYPED_TEST(BlockLdltTest, KeepsTheOrderingOfANearbyPattern) {
+  constexpr int D = TypeParam::value;
+  const int n = D == 2 ? 256 : 128;
+  const ContactHessian<D> h = hessian_of<D>(testing::jammed<D>(n, 1e-3, 3), kHessianShift);
+  BlockLdlt<D> factor;
+  factor.analyze(h.lower(), /*keep_ordering=*/true);  // nothing to keep yet: AMD
+  EXPECT_EQ(factor.orderings(), 1);
+  const double ordered_flops = factor.factorisation_flops();
+  // Three pairs' off-diagonal blocks gone, and the diagonal raised by 1.5 K so that the matrix
+  // stays positive definite (dropping a block -B adds a matrix of eigenvalues +-|B|, |B| a
+  // stiffness K plus the much smaller stress term).
+  const std::vector<typename ContactHessian<D>::Key> broken = {h.keys()[0], h.keys()[n / 3],
+                                                               h.keys()[n / 2]};
+  Eigen::SparseMatrix<double> nearby = h.lower();
+  nearby.prune([&](Eigen::Index row, Eigen::Index col, double) {
+    const auto a = static_cast<std::uint32_t>(std::min(row, col) / D);
+    const auto b = static_cast<std::uint32_t>(std::max(row, col) / D);
+    for (const auto& [p, q] : broken) {
+      if (a != b && a == std::min(p, q) && b == std::max(p, q)) return false;
+    }
+    return true;
+  });
+  ASSERT_LT(nearby.nonZeros(), h.lower().nonZeros());
+  for (int k = 0; k < nearby.outerSize(); ++k) {
+    nearby.coeffRef(k, k) += 1.5 * testing::kTestStiffness;
+  }
+  factor.analyze(nearby, /*keep_ordering=*/true);
+  EXPECT_EQ(factor.orderings(), 1);  // kept: fewer pairs fill in no more
+  EXPECT_LE(factor.factorisation_flops(), BlockLdlt<D>::kReorderGrowth * ordered_flops);
+  ASSERT_TRUE(factor.factorize(nearby));
+  EXPECT_EQ(factor.non_positive_pivots(), 0);
+  const Eigen::VectorXd b = random_vector(nearby.rows(), 5);
+  EXPECT_LT(backward_error(factor, nearby, b), kBackwardErrorTol);
+  // Forgotten, the ordering is AMD's of the pattern alone: the solution of a fresh factor, bit
+  // for bit.
+  factor.forget_ordering();
+  factor.analyze(nearby, /*keep_ordering=*/true);
+  EXPECT_EQ(factor.orderings(), 2);
+  ASSERT_TRUE(factor.factorize(nearby));
+  Eigen::VectorXd x;
+  factor.solve(b, x);
+  EXPECT_TRUE(same_bits(x, fresh_solve<D>(nearby, b)));
+  // Another packing's pattern: the kept order would fill in far more, so AMD orders again.
+  const ContactHessian<D> other = hessian_of<D>(testing::jammed<D>(n, 1e-3, 4), kHessianShift);
+  factor.analyze(other.lower(), /*keep_ordering=*/true);
+  EXPECT_EQ(factor.orderings(), 3);
+  ASSERT_TRUE(factor.factorize(other.lower()));
+  factor.solve(b, x);
+  EXPECT_TRUE(same_bits(x, fresh_solve<D>(other.lower(), b)));
 }
 
 TYPED_TEST(BlockLdltTest, CountsTheNonPositiveEigenvaluesOfAnIndefiniteMatrix) {
