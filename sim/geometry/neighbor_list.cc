@@ -61,6 +61,8 @@ void NeighborList<D>::build(const Configuration<D>& c) {
     build_all_pairs(c);
   }
   sort_pairs();
+  smallest_ =
+      c.diameter.empty() ? cutoff_ : *std::min_element(c.diameter.begin(), c.diameter.end());
   reference_ = c.position;
   reference_strain_ = c.box.strain();
   reference_length_x_ = c.box.length(0);
@@ -92,7 +94,6 @@ void NeighborList<D>::sort_pairs() {
 template <int D>
 void NeighborList<D>::build_cells(const Configuration<D>& c) {
   const auto& box = c.box;
-  const double r2 = radius() * radius();
   std::array<int, D> n_cells;
   Vec<D> width;
   int total = 1;
@@ -145,7 +146,8 @@ void NeighborList<D>::build_cells(const Configuration<D>& c) {
   const double lz = box.length(D - 1);
   const double half_lz = 0.5 * lz;
   // Round-off of the wrapped separations is ~1e-16 of the box: 1e-9 of r^2 is far beyond it.
-  const double prefilter_r2 = r2 * (1.0 + 1e-9);
+  constexpr double kPrefilterMargin = 1.0 + 1e-9;
+  const double* const diameter = c.diameter.data();
 
   for (int i = 0; i < n; ++i) {
     const Vec<D> xi = wrapped_[i];
@@ -172,6 +174,8 @@ void NeighborList<D>::build_cells(const Configuration<D>& c) {
           for (int p = cell_start[cell]; p < end; ++p) {
             const int j = cell_particles[p];
             if (j <= i) continue;
+            const double reach = 0.5 * (diameter[i] + diameter[j]) + skin_;
+            const double r2 = reach * reach;
             // A cheap test first, on the wrapped copies (the image of j in this cell, to the
             // nearest x and z image): the same minimum-image separation up to round-off for
             // every pair within the radius, so with its margin it drops no pair the test below
@@ -192,7 +196,7 @@ void NeighborList<D>::build_cells(const Configuration<D>& c) {
                 if (sz < -half_lz) sz += lz;
                 s2 += sz * sz;
               }
-              if (!(s2 < prefilter_r2)) continue;
+              if (!(s2 < kPrefilterMargin * r2)) continue;
             }
             Vec<D> d = c.position[i] - c.position[j];
             std::array<int, D> img;
@@ -217,7 +221,6 @@ template <int D>
 void NeighborList<D>::build_all_pairs(const Configuration<D>& c) {
   const auto& box = c.box;
   const double r = radius();
-  const double r2 = r * r;
   const double lx = box.length(0);
   const double ly = box.length(1);
   const double unwrapped = box.unwrapped_offset();
@@ -227,6 +230,8 @@ void NeighborList<D>::build_all_pairs(const Configuration<D>& c) {
   const int n = c.size();
   for (int i = 0; i < n; ++i) {
     for (int j = i; j < n; ++j) {
+      const double reach = 0.5 * (c.diameter[i] + c.diameter[j]) + skin_;
+      const double r2 = reach * reach;
       const Vec<D> d0 = c.position[i] - c.position[j];
       // Centred on the nearest y image: positions may lie outside the primary cell.
       const int cy = static_cast<int>(std::nearbyint(d0[1] / ly));
@@ -262,7 +267,11 @@ template <int D>
 double NeighborList<D>::allowed_displacement(const Configuration<D>& c) const {
   const double s = c.box.length(0) / reference_length_x_;
   const double sigma_min = s * shear_sigma_min(c.box.strain() - reference_strain_);
-  return 0.5 * (sigma_min * radius() - cutoff_);
+  // A pair of contact distance sigma not listed was at least sigma + skin apart: it stays out
+  // of contact while sigma_min (sigma + skin) - 2 max|u| >= sigma. Linear in sigma, so the
+  // tightest of all pairs is at the smallest or the largest.
+  const auto room = [&](double sigma) { return sigma_min * (sigma + skin_) - sigma; };
+  return 0.5 * std::min(room(smallest_), room(cutoff_));
 }
 
 template <int D>

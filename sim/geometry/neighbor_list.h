@@ -1,5 +1,10 @@
-// NeighborList: every pair of particles (and of images) closer than cutoff + skin, kept valid
-// under motion, affine simple shear and uniform box scaling.
+// NeighborList: every pair of particles (and of images) closer than its contact distance plus
+// the skin, sigma_ij + skin with sigma_ij = (D_i + D_j) / 2, kept valid under motion, affine
+// simple shear and uniform box scaling. (One radius of cutoff + skin for every pair, cutoff the
+// largest contact distance, lists 1.10x the pairs of a jammed bidisperse 1:1.4 packing in 2D
+// (N = 1024, p~ = 1e-3) and 1.22x in 3D (N = 512), pairs that the force loop visits and skips:
+// an evaluation took 1.05x and 1.15x as long. The pairs that touch, and so every force and its
+// summation order, are the same.)
 //
 // What it is for: the force loop visits list pairs only. What it does not do: physics; it
 // does not know which pairs actually touch.
@@ -24,11 +29,12 @@
 //
 // Validity: after the list is built at reference positions x0, the current positions are
 // x = A x0 + u, where A is the affine map of the box since the build (shear by the strain change,
-// isotropic scale s) and u the non-affine displacement. A pair outside the list radius r_l at
-// the build is then at least sigma_min(A) r_l - 2 max|u| apart, sigma_min(A) the smallest
-// singular value of A. The list is rebuilt when that bound falls below the cutoff. Callers
-// report an upper bound of each non-affine move (update()); the exact max|u| is computed only
-// when the running bound gets close.
+// isotropic scale s) and u the non-affine displacement. A pair not listed at the build, at least
+// sigma_ij + skin apart, is then at least sigma_min(A) (sigma_ij + skin) - 2 max|u| apart,
+// sigma_min(A) the smallest singular value of A. The list is rebuilt when that bound falls below
+// sigma_ij for the smallest or the largest contact distance (the bound is linear in sigma_ij).
+// Callers report an upper bound of each non-affine move (update()); the exact max|u| is computed
+// only when the running bound gets close.
 #pragma once
 
 #include <array>
@@ -49,7 +55,8 @@ class NeighborList {
     std::array<int, D> image;
   };
 
-  // cutoff: the largest interaction distance (the large-large contact distance); skin > 0.
+  // cutoff: the largest contact distance (the large-large one, the largest diameter of the
+  // configurations built from); skin > 0.
   NeighborList(double cutoff, double skin);
 
   // Rebuilds the list at the current positions (which need not be wrapped).
@@ -64,7 +71,7 @@ class NeighborList {
   const std::vector<ImagePair>& boundary() const { return boundary_; }
 
   double cutoff() const { return cutoff_; }
-  double radius() const { return cutoff_ + skin_; }
+  double radius() const { return cutoff_ + skin_; }  // the largest pair's list radius
   long long builds() const { return builds_; }
   bool uses_cells() const { return uses_cells_; }
 
@@ -88,6 +95,7 @@ class NeighborList {
   std::vector<Vec<D>> reference_;
   double reference_strain_ = 0.0;
   double reference_length_x_ = 1.0;
+  double smallest_ = 0.0;  // the smallest contact distance (diameter) at the last build
   double motion_bound_ = 0.0;
 
   // Cell-list scratch, kept to avoid reallocation.

@@ -1,7 +1,8 @@
-// NeighborList: the list holds exactly the brute-force O(N^2)-over-images pair set within its
-// radius at build time, and every pair within the cutoff (hence every touching pair) after any
-// sequence of affine shear steps, small moves and box scalings followed by update(). Both the
-// cell path and the small-box path, at strains up to gamma L_y > L_x and negative.
+// NeighborList: the list holds exactly the brute-force O(N^2)-over-images pair set within each
+// pair's contact distance plus the skin at build time, and every pair within its contact
+// distance (hence every touching pair) after any sequence of affine shear steps, small moves and
+// box scalings followed by update(). Both the cell path and the small-box path, at strains up to
+// gamma L_y > L_x and negative.
 #include "sim/geometry/neighbor_list.h"
 
 #include <gtest/gtest.h>
@@ -37,13 +38,16 @@ struct Found {
   std::vector<double> distance;
 };
 
-// Every (i <= j, image n) with |x_i - x_j - n.(a, b, c)| < radius, n != 0 when i == j, one of
-// each +-n for a particle and its own image (first non-zero component positive, as the list).
+// Every (i <= j, image n) with |x_i - x_j - n.(a, b, c)| < sigma_ij + extra (sigma_ij =
+// (D_i + D_j) / 2, the pair's contact distance), n != 0 when i == j, one of each +-n for a
+// particle and its own image (first non-zero component positive, as the list). Pairs within
+// `margin` of that distance go to *marginal instead.
 template <int D>
-std::set<PairKey<D>> brute_force(const Configuration<D>& c, double radius, double margin_lo,
-                                 double margin_hi, std::set<PairKey<D>>* marginal) {
+std::set<PairKey<D>> brute_force(const Configuration<D>& c, double extra, double margin,
+                                 std::set<PairKey<D>>* marginal) {
   std::set<PairKey<D>> out;
   const auto& box = c.box;
+  const double radius = *std::max_element(c.diameter.begin(), c.diameter.end()) + extra + margin;
   // Around the nearest image in each direction the residual is at most L/2, so images within
   // `radius` are at most ceil(radius / L) cells further on that axis.
   const int reach_x = static_cast<int>(std::ceil(radius / box.length(0)));
@@ -71,10 +75,11 @@ std::set<PairKey<D>> brute_force(const Configuration<D>& c, double radius, doubl
               if (first <= 0) continue;
             }
             const double r = (d0 - box.image_shift(n)).norm();
+            const double reach = 0.5 * (c.diameter[i] + c.diameter[j]) + extra;
             const PairKey<D> key{{i, j}, n};
-            if (r > margin_lo && r < margin_hi) {
+            if (std::abs(r - reach) < margin) {
               if (marginal) marginal->insert(key);
-            } else if (r < radius) {
+            } else if (r < reach) {
               out.insert(key);
             }
           }
@@ -105,11 +110,12 @@ double listed_distance(const Configuration<D>& c, const PairKey<D>& k) {
 
 template <int D>
 std::set<PairKey<D>> touching_brute_force(const Configuration<D>& c) {
-  // Touching: r^2 < sigma_ij^2 with sigma_ij <= kCutoff, tested on the separation computed with
-  // the same expression and in the same order as the pair loop, so the same bits decide.
+  // Touching: r^2 < sigma_ij^2, tested on the separation computed with the same expression and
+  // in the same order as the pair loop, so the same bits decide (the candidates come from a
+  // little beyond sigma_ij).
   std::set<PairKey<D>> out;
   const double no_margin = -1.0;
-  for (const auto& k : brute_force<D>(c, kCutoff, no_margin, no_margin, nullptr)) {
+  for (const auto& k : brute_force<D>(c, kMarginTol, no_margin, nullptr)) {
     const double sigma = 0.5 * (c.diameter[k.first.first] + c.diameter[k.first.second]);
     const Vec<D> d =
         c.position[k.first.first] - c.position[k.first.second] - c.box.image_shift(k.second);
@@ -169,8 +175,7 @@ void check_list(const Configuration<D>& c, const NeighborList<D>& list, bool jus
 
   if (just_built) {
     std::set<PairKey<D>> marginal;
-    const auto ref = brute_force<D>(c, list.radius(), list.radius() - kMarginTol,
-                                    list.radius() + kMarginTol, &marginal);
+    const auto ref = brute_force<D>(c, kSkin, kMarginTol, &marginal);
     std::set<PairKey<D>> got;
     for (const auto& k : pairs) {
       if (!marginal.count(k)) got.insert(k);
@@ -185,13 +190,12 @@ void check_list(const Configuration<D>& c, const NeighborList<D>& list, bool jus
                                 << " at r = " << listed_distance<D>(c, k);
     }
   }
-  // Within the cutoff: everything the force loop could need.
+  // Within the contact distance: everything the force loop could need.
   std::set<PairKey<D>> marginal;
-  const auto ref =
-      brute_force<D>(c, kCutoff, kCutoff - kMarginTol, kCutoff + kMarginTol, &marginal);
+  const auto ref = brute_force<D>(c, 0.0, kMarginTol, &marginal);
   for (const auto& k : ref) {
-    EXPECT_TRUE(as_set.count(k)) << "pair within the cutoff not listed: " << k.first.first << "-"
-                                 << k.first.second << " at r = " << listed_distance<D>(c, k);
+    EXPECT_TRUE(as_set.count(k)) << "pair within its contact distance not listed: " << k.first.first
+                                 << "-" << k.first.second << " at r = " << listed_distance<D>(c, k);
   }
   int duplicates = 0;
   const auto touching = touching_listed(c, list, &duplicates);
