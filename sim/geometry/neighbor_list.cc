@@ -16,22 +16,22 @@ std::uint32_t get_i(const ImagePair& p) {
   return p.i;
 }
 
-// Sorts v, whose elements the builds append grouped by particle i in increasing order: then
-// each group (a few tens of pairs) is sorted on its own, several times faster than one sort of
-// the whole list. Any other order is sorted whole.
+// Sorts v by `less`, an order by particle i first: a counting sort by i, then each group (a
+// few tens of pairs) sorted on its own, several times faster than one sort of the whole list.
 template <typename T, typename Less>
-void sort_grouped(std::vector<T>& v, Less less) {
-  const bool grouped = std::is_sorted(v.begin(), v.end(),
-                                      [](const T& a, const T& b) { return get_i(a) < get_i(b); });
-  if (!grouped) {
-    std::sort(v.begin(), v.end(), less);
-    return;
-  }
-  for (auto begin = v.begin(); begin != v.end();) {
-    auto end = begin;
+void sort_grouped(std::vector<T>& v, Less less, std::vector<T>& scratch, std::vector<int>& start) {
+  std::uint32_t n = 0;
+  for (const T& p : v) n = std::max(n, get_i(p) + 1);
+  start.assign(n + 1, 0);
+  for (const T& p : v) ++start[get_i(p) + 1];
+  for (std::uint32_t i = 0; i < n; ++i) start[i + 1] += start[i];
+  scratch.resize(v.size());
+  for (const T& p : v) scratch[start[get_i(p)]++] = p;
+  v.swap(scratch);
+  auto begin = v.begin();
+  for (auto end = v.begin(); end != v.end(); begin = end) {
     while (end != v.end() && get_i(*end) == get_i(*begin)) ++end;
     std::sort(begin, end, less);
-    begin = end;
   }
 }
 
@@ -83,12 +83,15 @@ void NeighborList<D>::add_pair(std::uint32_t i, std::uint32_t j, const std::arra
 
 template <int D>
 void NeighborList<D>::sort_pairs() {
-  sort_grouped(interior_, std::less<>());
-  sort_grouped(boundary_, [](const ImagePair& a, const ImagePair& b) {
-    if (a.i != b.i) return a.i < b.i;
-    if (a.j != b.j) return a.j < b.j;
-    return a.image < b.image;
-  });
+  sort_grouped(interior_, std::less<>(), interior_scratch_, sort_start_);
+  sort_grouped(
+      boundary_,
+      [](const ImagePair& a, const ImagePair& b) {
+        if (a.i != b.i) return a.i < b.i;
+        if (a.j != b.j) return a.j < b.j;
+        return a.image < b.image;
+      },
+      boundary_scratch_, sort_start_);
 }
 
 template <int D>
@@ -149,31 +152,38 @@ void NeighborList<D>::build_cells(const Configuration<D>& c) {
   constexpr double kPrefilterMargin = 1.0 + 1e-9;
   const double* const diameter = c.diameter.data();
 
+  // Half the stencil: each pair of particles in different cells is found once, from the
+  // particle whose cell comes first in the order (row y, then column x, then z): the cells of
+  // the next row (across the y face at the Lees-Edwards offset, around the particle's own x),
+  // and in its own row the next column's cells, and in 3D its own column's next cell; pairs in
+  // one cell once, from the particle of lower index.
   for (int i = 0; i < n; ++i) {
     const Vec<D> xi = wrapped_[i];
     const int cy = cell_coord(xi[1], 1);
     const int cz = D == 3 ? cell_coord(xi[D - 1], D - 1) : 0;
-    for (int dy = -1; dy <= 1; ++dy) {
+    for (int dy = 0; dy <= 1; ++dy) {
       int row = cy + dy;
-      const int ny = row < 0 ? -1 : (row >= n_cells[1] ? 1 : 0);
+      const int ny = row >= n_cells[1] ? 1 : 0;
       row -= ny * n_cells[1];
       // The image of j across the y face sits at x_j + ny * offset: search around x_i - ny*offset.
       double xs = xi[0] - ny * offset;
       xs -= std::floor(xs / lx) * lx;
       const int cx = cell_coord(xs, 0);
-      for (int dx = -1; dx <= 1; ++dx) {
+      for (int dx = dy == 0 ? 0 : -1; dx <= 1; ++dx) {
         const int col = (cx + dx + n_cells[0]) % n_cells[0];
         const int z_span = D == 3 ? 1 : 0;
-        for (int dz = -z_span; dz <= z_span; ++dz) {
+        const int z_first = dy == 0 && dx == 0 ? 0 : -z_span;
+        for (int dz = z_first; dz <= z_span; ++dz) {
           std::array<int, D> k;
           k[0] = col;
           k[1] = row;
           if constexpr (D == 3) k[2] = (cz + dz + n_cells[2]) % n_cells[2];
           const int cell = cell_index(k);
+          const bool own = dy == 0 && dx == 0 && dz == 0;
           const int end = cell_start[cell + 1];
           for (int p = cell_start[cell]; p < end; ++p) {
             const int j = cell_particles[p];
-            if (j <= i) continue;
+            if (own && j <= i) continue;
             const double reach = 0.5 * (diameter[i] + diameter[j]) + skin_;
             const double r2 = reach * reach;
             // A cheap test first, on the wrapped copies (the image of j in this cell, to the
@@ -198,7 +208,10 @@ void NeighborList<D>::build_cells(const Configuration<D>& c) {
               }
               if (!(s2 < kPrefilterMargin * r2)) continue;
             }
-            Vec<D> d = c.position[i] - c.position[j];
+            // Listed as (lower index, higher index), the separation and image of that order.
+            const int lo = std::min(i, j);
+            const int hi = std::max(i, j);
+            Vec<D> d = c.position[lo] - c.position[hi];
             std::array<int, D> img;
             img[1] = static_cast<int>(std::nearbyint(d[1] / ly));
             d[1] -= img[1] * ly;
@@ -209,7 +222,7 @@ void NeighborList<D>::build_cells(const Configuration<D>& c) {
               img[2] = static_cast<int>(std::nearbyint(d[2] / box.length(2)));
               d[2] -= img[2] * box.length(2);
             }
-            if (d.squaredNorm() < r2) add_pair(i, j, img);
+            if (d.squaredNorm() < r2) add_pair(lo, hi, img);
           }
         }
       }

@@ -22,10 +22,10 @@
 // (which rebuilds) continues bit-for-bit.
 //
 // Construction: a cell list when every box length holds at least three cells of width >=
-// cutoff + skin (each candidate cell is then visited once, so no pair is found twice, at any
-// offset); otherwise, in small boxes, all pairs against every image within reach, which also
-// finds several images of one pair (and of a particle with itself) when the box is smaller than
-// twice the list radius.
+// cutoff + skin (each particle searches half the neighbouring cells, so each pair is found
+// once, at any offset); otherwise, in small boxes, all pairs against every image within reach,
+// which also finds several images of one pair (and of a particle with itself) when the box is
+// smaller than twice the list radius.
 //
 // Validity: after the list is built at reference positions x0, the current positions are
 // x = A x0 + u, where A is the affine map of the box since the build (shear by the strain change,
@@ -104,6 +104,9 @@ class NeighborList {
   std::vector<int> cell_particles_;
   std::vector<Vec<D>> wrapped_;
   std::vector<Vec<D>> in_cells_;  // wrapped_ in the order of cell_particles_
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> interior_scratch_;  // for sort_pairs()
+  std::vector<ImagePair> boundary_scratch_;
+  std::vector<int> sort_start_;
 };
 
 extern template class NeighborList<2>;
