@@ -86,6 +86,32 @@ void ContactHessian<D>::find_rattlers(int n) {
 }
 
 template <int D>
+void ContactHessian<D>::fill_lower() const {
+  double* value = matrix_.valuePtr();
+  const int* outer = matrix_.outerIndexPtr();
+  std::fill(value, value + matrix_.nonZeros(), 0.0);
+  for (int p = 0; p < size_; ++p) {
+    for (int b = 0; b < D; ++b) value[outer[D * p + b]] = shift_;
+  }
+  for (std::size_t m = 0; m < contacts_.size(); ++m) {
+    const Contact& ct = contacts_[m];
+    const Mat<D>& k = contact_blocks_[m];
+    const int rank = contact_keys_[m] - first_[ct.p];
+    for (int b = 0; b < D; ++b) {
+      const int col_p = outer[D * ct.p + b];
+      const int col_q = outer[D * ct.q + b];
+      for (int a = b; a < D; ++a) {
+        value[col_p + (a - b)] += k(a, b);
+        value[col_q + (a - b)] += k(a, b);
+      }
+      const int off = col_p + (D - b) + D * rank;
+      for (int a = 0; a < D; ++a) value[off + a] -= k(a, b);
+    }
+  }
+  lower_filled_ = true;
+}
+
+template <int D>
 bool ContactHessian<D>::assemble(const Configuration<D>& c, const NeighborList<D>& list,
                                  double stiffness, double shift, bool stabilize_rattlers) {
   const int n = c.size();
@@ -128,14 +154,11 @@ bool ContactHessian<D>::assemble(const Configuration<D>& c, const NeighborList<D
     rattlers_ = 0;
   }
 
-  double* value = matrix_.valuePtr();
-  const int* outer = matrix_.outerIndexPtr();
-  std::fill(value, value + matrix_.nonZeros(), 0.0);
-  for (int p = 0; p < n; ++p) {
-    for (int b = 0; b < D; ++b) value[outer[D * p + b]] = shift;
-  }
   blocks_.assign(keys_.size(), Mat<D>::Zero());
-  for (const auto& ct : contacts_) {
+  contact_blocks_.resize(contacts_.size());
+  contact_keys_.resize(contacts_.size());
+  for (std::size_t m = 0; m < contacts_.size(); ++m) {
+    const Contact& ct = contacts_[m];
     const Vec<D> u = ct.d / ct.r;
     Mat<D> k = stiffness * u * u.transpose();
     if (!rattler_[ct.p] && !rattler_[ct.q]) {
@@ -147,19 +170,11 @@ bool ContactHessian<D>::assemble(const Configuration<D>& c, const NeighborList<D
     const int e =
         static_cast<int>(std::lower_bound(begin, end, std::make_pair(ct.p, ct.q)) - keys_.begin());
     assert(e < first_[ct.p + 1] && keys_[e].second == ct.q);
-    const int rank = e - first_[ct.p];
     blocks_[e] += k;
-    for (int b = 0; b < D; ++b) {
-      const int col_p = outer[D * ct.p + b];
-      const int col_q = outer[D * ct.q + b];
-      for (int a = b; a < D; ++a) {
-        value[col_p + (a - b)] += k(a, b);
-        value[col_q + (a - b)] += k(a, b);
-      }
-      const int off = col_p + (D - b) + D * rank;
-      for (int a = 0; a < D; ++a) value[off + a] -= k(a, b);
-    }
+    contact_blocks_[m] = k;
+    contact_keys_[m] = e;
   }
+  lower_filled_ = false;
   shift_ = shift;
   if constexpr (D == 3) {
     padded_.assign(12 * blocks_.size(), 0.0);
@@ -242,7 +257,7 @@ void ContactHessian<D>::use_avx2(bool on) {
 template <int D>
 void ContactHessian<D>::multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
   if constexpr (D == 2) {
-    y.noalias() = matrix_.template selfadjointView<Eigen::Lower>() * x;
+    y.noalias() = lower().template selfadjointView<Eigen::Lower>() * x;
   } else {
     const std::size_t n = static_cast<std::size_t>(x.size()) / 3;
     x4_.resize(4 * n);

@@ -44,8 +44,13 @@ class ContactHessian {
   bool assemble(const Configuration<D>& c, const NeighborList<D>& list, double stiffness,
                 double shift, bool stabilize_rattlers);
 
-  // Lower triangle of H + shift I, D N square; dof a of particle i is row D i + a.
-  const Matrix& lower() const { return matrix_; }
+  // Lower triangle of H + shift I, D N square; dof a of particle i is row D i + a. Its values
+  // are filled from the pairs' blocks on the first call after assemble() (in 3D only Newton's
+  // factorisations need them, the products use the blocks).
+  const Matrix& lower() const {
+    if (!lower_filled_) fill_lower();
+    return matrix_;
+  }
 
   // y = (H + shift I) x. In 3D from the pairs' blocks, y_p += k (x_p - x_q), y_q -= k (x_p - x_q)
   // over the keys in order after y = shift x, by SSE2 or AVX2 with the same bits (each element by
@@ -80,10 +85,13 @@ class ContactHessian {
 
   void build_pattern(int n);
   void find_rattlers(int n);
+  void fill_lower() const;
 
   std::vector<Contact> contacts_;
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> keys_;      // sorted unique (p, q)
-  std::vector<Mat<D>> blocks_;                                     // per key
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> keys_;  // sorted unique (p, q)
+  std::vector<Mat<D>> blocks_;                                 // per key
+  std::vector<Mat<D>> contact_blocks_;  // per contact, in contacts_' order: the block it adds
+  std::vector<int> contact_keys_;       // per contact, its key's index
   std::vector<std::pair<std::uint32_t, std::uint32_t>> new_keys_;  // scratch
   std::vector<int> first_;     // keys_ of particle p: [first_[p], first_[p + 1])
   std::vector<char> rattler_;  // per particle
@@ -94,7 +102,8 @@ class ContactHessian {
   int rattlers_ = 0;
   int size_ = -1;
   double shift_ = 0.0;
-  Matrix matrix_;
+  mutable Matrix matrix_;  // values filled by lower() when first asked after assemble()
+  mutable bool lower_filled_ = false;
   // 3D: each key's block by columns of 4 (the last value of each 0), and multiply()'s vectors
   // by particles of 4.
   std::vector<double> padded_;
