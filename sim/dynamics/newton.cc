@@ -385,9 +385,9 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
       }
       system.note_moved(std::abs(alpha - applied) * step_max);
       applied = alpha;
-      const PairSums<D> sums = system.evaluate_sums();
+      // Forces and energy only (the same bits as evaluate_sums, without the virial).
+      const double e_trial = system.evaluate_energy();
       const double f_trial = system.max_force();
-      const double e_trial = sums.energy;
       if (std::isfinite(e_trial) && std::isfinite(f_trial) &&
           (e_trial <= energy0 - kArmijo * alpha * slope ||
            (e_trial <= energy0 + kEnergyRoundoff * std::abs(energy0) && f_trial < fmax0))) {
@@ -467,7 +467,7 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
     return true;
   };
   auto measure = [&]() {
-    energy = system.evaluate_sums().energy;
+    energy = system.evaluate_energy();
     fmax = system.max_force();
   };
 
