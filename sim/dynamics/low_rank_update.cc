@@ -70,11 +70,31 @@ void LowRankUpdate::correct(const Eigen::VectorXd& b, Eigen::VectorXd& x) {
   assert(ready_);
   const int k = size();
   if (k == 0) return;
-  // u = C^-1 Z^T b = S~ V diag(1 / lambda) V^T S~ Z^T b, S~ = diag(scale_).
+  // u = C^-1 Z^T b = S~ V diag(1 / lambda) V^T S~ Z^T b, S~ = diag(scale_), with
+  // Z^T b = W^T M^-1 b = W^T x (M symmetric): sparse dots instead of dense ones.
+  (void)b;
   t_.resize(k);
-  for (int a = 0; a < k; ++a) t_[a] = scale_[a] * columns_[a].z.dot(b);
+  for (int a = 0; a < k; ++a) t_[a] = scale_[a] * sparse_dot(columns_[a].entry, x);
   t_ = vectors_ * inverse_values_.cwiseProduct(vectors_.transpose() * t_);
-  for (int a = 0; a < k; ++a) x.noalias() -= (scale_[a] * t_[a]) * columns_[a].z;
+  for (int a = 0; a < k; ++a) t_[a] *= scale_[a];
+  // x -= Z u, four columns per pass over x.
+  const Eigen::Index n = x.size();
+  double* const y = x.data();
+  int a = 0;
+  for (; a + 4 <= k; a += 4) {
+    const double* z0 = columns_[a].z.data();
+    const double* z1 = columns_[a + 1].z.data();
+    const double* z2 = columns_[a + 2].z.data();
+    const double* z3 = columns_[a + 3].z.data();
+    const double u0 = t_[a];
+    const double u1 = t_[a + 1];
+    const double u2 = t_[a + 2];
+    const double u3 = t_[a + 3];
+    for (Eigen::Index i = 0; i < n; ++i) {
+      y[i] -= (u0 * z0[i] + u1 * z1[i]) + (u2 * z2[i] + u3 * z3[i]);
+    }
+  }
+  for (; a < k; ++a) x.noalias() -= t_[a] * columns_[a].z;
 }
 
 }  // namespace sim

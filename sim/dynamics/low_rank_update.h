@@ -62,8 +62,9 @@ class LowRankUpdate {
   // and only the scaled C tells a true near-dependence of the columns from them.
   bool refresh();
 
-  // x holds M^-1 b on entry and (M + W S W^T)^-1 b on return. Needs refresh() after the last
-  // change of columns.
+  // x holds M^-1 b on entry and (M + W S W^T)^-1 b on return (b itself is not read: Z^T b is
+  // W^T x, a sparse product, M being symmetric). Needs refresh() after the last change of
+  // columns.
   void correct(const Eigen::VectorXd& b, Eigen::VectorXd& x);
 
  private:

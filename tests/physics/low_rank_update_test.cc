@@ -105,6 +105,15 @@ TEST(LowRankUpdate, SolvesWithTheCorrectedMatrix) {
   ASSERT_TRUE(u.refresh());
   EXPECT_LT(m.backward_error(u, random_vector(n, 3)), kBackwardErrorTol);
   EXPECT_FALSE(u.retain([](std::uint64_t) { return true; }));
+
+  // Nine columns: two passes of four over x and one column left over.
+  for (int c = 0; c < 7; ++c) {
+    const int p = 2 + 5 * c;
+    u.add(m.column(10 + c, c % 3 == 2 ? -1.0 : 1.0, {{p, 0.4 + 0.1 * c}, {p + 2, -0.5}}));
+  }
+  EXPECT_EQ(u.size(), 9);
+  ASSERT_TRUE(u.refresh());
+  EXPECT_LT(m.backward_error(u, random_vector(n, 4)), kBackwardErrorTol);
 }
 
 TEST(LowRankUpdate, RefusesACorrectionThatIsNotPositiveDefinite) {
