@@ -87,7 +87,9 @@ struct NewtonParams {
   // 1e-2, 81-107 factorisations against 107-112, CPU time 0.82-0.92x; 2D N = 256, 0.75x. In 3D
   // N = 512 (ratio 114-132) 1e-2 saved 30-37% of the evaluations but added 38-68% more
   // factorisations (about 250 evaluations each), and 1e-3 saved 17-23% for 3-25% more: the same
-  // time or more, so there the reduction stays 1e-4.
+  // time or more, so there the reduction stays 1e-4. Measured again with the kept ordering (3D,
+  // 40 strain steps, 1e-3 against 1e-4): 0.94-0.97x the time on six packings and 1.20-1.30x on
+  // six others (docs/benchmarks.md).
   double fallback_reduction_cheap = 1e-2;
   double cheap_factorisation_ratio = 40.0;
   int max_fallbacks = 4;
