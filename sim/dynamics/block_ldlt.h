@@ -49,7 +49,8 @@ class BlockLdlt {
   // the last analysis (of as many particles) is kept where the factorisation it gives costs at
   // most kReorderGrowth times what it cost on the pattern it was computed for (AMD orders
   // again otherwise): after a few contacts are made or broken the old order fills in about as
-  // little, and AMD costs about a fifth of a factorisation in 3D, as much as one in 2D.
+  // little, and AMD costs a sixth to a tenth of a factorisation in 3D N = 512 and a little more
+  // than one in 2D N = 1024.
   void analyze(const Eigen::SparseMatrix<double>& lower, bool keep_ordering = false);
   static constexpr double kReorderGrowth = 1.1;
   // AMD orderings computed by analyze().

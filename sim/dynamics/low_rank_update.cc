@@ -66,13 +66,12 @@ bool LowRankUpdate::refresh() {
   return true;
 }
 
-void LowRankUpdate::correct(const Eigen::VectorXd& b, Eigen::VectorXd& x) {
+void LowRankUpdate::correct(Eigen::VectorXd& x) {
   assert(ready_);
   const int k = size();
   if (k == 0) return;
   // u = C^-1 Z^T b = S~ V diag(1 / lambda) V^T S~ Z^T b, S~ = diag(scale_), with
   // Z^T b = W^T M^-1 b = W^T x (M symmetric): sparse dots instead of dense ones.
-  (void)b;
   t_.resize(k);
   for (int a = 0; a < k; ++a) t_[a] = scale_[a] * sparse_dot(columns_[a].entry, x);
   t_ = vectors_ * inverse_values_.cwiseProduct(vectors_.transpose() * t_);

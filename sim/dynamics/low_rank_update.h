@@ -62,10 +62,10 @@ class LowRankUpdate {
   // and only the scaled C tells a true near-dependence of the columns from them.
   bool refresh();
 
-  // x holds M^-1 b on entry and (M + W S W^T)^-1 b on return (b itself is not read: Z^T b is
-  // W^T x, a sparse product, M being symmetric). Needs refresh() after the last change of
-  // columns.
-  void correct(const Eigen::VectorXd& b, Eigen::VectorXd& x);
+  // x holds M^-1 b on entry and (M + W S W^T)^-1 b on return (Z^T b is W^T x, a sparse
+  // product, M being symmetric, so b itself is not needed). Needs refresh() after the last
+  // change of columns.
+  void correct(Eigen::VectorXd& x);
 
  private:
   std::vector<Column> columns_;

@@ -35,7 +35,7 @@ constexpr double kCorrectionComponentRatio = 0.25;
 template <int D>
 void precondition(NewtonWorkspace<D>& ws, const Eigen::VectorXd& r, Eigen::VectorXd& z) {
   ws.factor.solve(r, z);
-  ws.correction.correct(r, z);
+  ws.correction.correct(z);
 }
 
 // What changed about a touching pair since the factorisation, in the top bits of its tag.

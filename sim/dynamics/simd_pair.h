@@ -1,6 +1,6 @@
 // Two doubles in one SIMD register, for the SSE2 forms of BlockLdlt's and ContactHessian's 3D
-// kernels: GCC's and Clang's vector extension, SSE2
-// on x86-64 and NEON on AArch64, loaded and stored unaligned. Its arithmetic is lane by lane
+// kernels: GCC's and Clang's vector extension, SSE2 on x86-64 and NEON on AArch64, loaded and
+// stored unaligned. Its arithmetic is lane by lane
 // IEEE, without fused multiply-adds unless the target has them and contraction is allowed.
 //
 // YS_SIMD_AVX2 is defined where kernels may also be compiled for AVX2 ([[gnu::target("avx2")]])

@@ -16,15 +16,14 @@ std::uint32_t get_i(const ImagePair& p) {
   return p.i;
 }
 
-// Sorts v by `less`, an order by particle i first: a counting sort by i, then each group (a
-// few tens of pairs) sorted on its own, several times faster than one sort of the whole list.
+// Sorts v by `less`, an order by particle i (of n) first: a counting sort by i, then each group
+// (a few tens of pairs) sorted on its own, several times faster than one sort of the whole list.
 template <typename T, typename Less>
-void sort_grouped(std::vector<T>& v, Less less, std::vector<T>& scratch, std::vector<int>& start) {
-  std::uint32_t n = 0;
-  for (const T& p : v) n = std::max(n, get_i(p) + 1);
+void sort_grouped(std::vector<T>& v, Less less, int n, std::vector<T>& scratch,
+                  std::vector<int>& start) {
   start.assign(n + 1, 0);
   for (const T& p : v) ++start[get_i(p) + 1];
-  for (std::uint32_t i = 0; i < n; ++i) start[i + 1] += start[i];
+  for (int i = 0; i < n; ++i) start[i + 1] += start[i];
   scratch.resize(v.size());
   for (const T& p : v) scratch[start[get_i(p)]++] = p;
   v.swap(scratch);
@@ -60,7 +59,7 @@ void NeighborList<D>::build(const Configuration<D>& c) {
   } else {
     build_all_pairs(c);
   }
-  sort_pairs();
+  sort_pairs(c.size());
   smallest_ =
       c.diameter.empty() ? cutoff_ : *std::min_element(c.diameter.begin(), c.diameter.end());
   reference_ = c.position;
@@ -82,8 +81,8 @@ void NeighborList<D>::add_pair(std::uint32_t i, std::uint32_t j, const std::arra
 }
 
 template <int D>
-void NeighborList<D>::sort_pairs() {
-  sort_grouped(interior_, std::less<>(), interior_scratch_, sort_start_);
+void NeighborList<D>::sort_pairs(int n) {
+  sort_grouped(interior_, std::less<>(), n, interior_scratch_, sort_start_);
   sort_grouped(
       boundary_,
       [](const ImagePair& a, const ImagePair& b) {
@@ -91,7 +90,7 @@ void NeighborList<D>::sort_pairs() {
         if (a.j != b.j) return a.j < b.j;
         return a.image < b.image;
       },
-      boundary_scratch_, sort_start_);
+      n, boundary_scratch_, sort_start_);
 }
 
 template <int D>

@@ -3,8 +3,8 @@
 // simple shear and uniform box scaling. (One radius of cutoff + skin for every pair, cutoff the
 // largest contact distance, lists 1.10x the pairs of a jammed bidisperse 1:1.4 packing in 2D
 // (N = 1024, p~ = 1e-3) and 1.22x in 3D (N = 512), pairs that the force loop visits and skips:
-// an evaluation took 1.05x and 1.15x as long. The pairs that touch, and so every force and its
-// summation order, are the same.)
+// an evaluation took 1.04x and 1.11x as long (docs/benchmarks.md). The pairs that touch, and so
+// every force and its summation order, are the same.)
 //
 // What it is for: the force loop visits list pairs only. What it does not do: physics; it
 // does not know which pairs actually touch.
@@ -79,7 +79,7 @@ class NeighborList {
   void build_cells(const Configuration<D>& c);
   void build_all_pairs(const Configuration<D>& c);
   void add_pair(std::uint32_t i, std::uint32_t j, const std::array<int, D>& n);
-  void sort_pairs();
+  void sort_pairs(int n);
   double max_nonaffine_displacement(const Configuration<D>& c) const;
   double allowed_displacement(const Configuration<D>& c) const;
 

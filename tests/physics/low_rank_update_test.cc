@@ -67,7 +67,7 @@ struct Kept {
 
   double backward_error(LowRankUpdate& u, const Eigen::VectorXd& b) {
     Eigen::VectorXd x = factor.solve(b);
-    u.correct(b, x);
+    u.correct(x);
     const Eigen::MatrixXd a = corrected(u);
     return (a * x - b).norm() / (a.norm() * x.norm());
   }
