@@ -190,15 +190,19 @@ template <typename M>
 void BlockLdlt<D>::Pivot::apply(M& y) const {
   for (int c = 0; c < y.cols(); ++c) {
     auto v = y.col(c);
-    for (int i = 0; i < D; ++i) std::swap(v[i], v[transposition[i]]);
+    // In registers: the permutation as a gather and a scatter (through the transpositions,
+    // swaps of entries in memory whose indices are known only at run time, each load would wait
+    // for the store before it). The same operations on the same values.
+    double w[D];
+    for (int i = 0; i < D; ++i) w[i] = v[gather[i]];
     for (int i = 1; i < D; ++i) {
-      for (int k = 0; k < i; ++k) v[i] -= l(i, k) * v[k];
+      for (int k = 0; k < i; ++k) w[i] -= l(i, k) * w[k];
     }
-    for (int i = 0; i < D; ++i) v[i] *= inverse_d[i];
+    for (int i = 0; i < D; ++i) w[i] *= inverse_d[i];
     for (int i = D - 2; i >= 0; --i) {
-      for (int k = i + 1; k < D; ++k) v[i] -= l(k, i) * v[k];
+      for (int k = i + 1; k < D; ++k) w[i] -= l(k, i) * w[k];
     }
-    for (int i = D - 1; i >= 0; --i) std::swap(v[i], v[transposition[i]]);
+    for (int i = 0; i < D; ++i) v[gather[i]] = w[i];
   }
 }
 
@@ -476,7 +480,10 @@ bool BlockLdlt<D>::factorize(const Eigen::SparseMatrix<double>& lower) {
     Pivot& pivot = pivot_[k];
     pivot.l = ldlt.matrixL();
     pivot.inverse_d = d.cwiseInverse();
-    for (int j = 0; j < D; ++j) pivot.transposition[j] = ldlt.transpositionsP().indices()[j];
+    // P's transpositions, applied in order to the identity: (P v)_j = v[gather[j]].
+    for (int j = 0; j < D; ++j) pivot.gather[j] = j;
+    for (int j = 0; j < D; ++j)
+      std::swap(pivot.gather[j], pivot.gather[ldlt.transpositionsP().indices()[j]]);
   }
   return true;
 }

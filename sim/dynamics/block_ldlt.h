@@ -107,9 +107,9 @@ class BlockLdlt {
   // the stiff components of a nearly singular block (a particle held by one contact and the
   // shift), which a product with the explicit inverse (entries ~ 1 / shift) would lose.
   struct Pivot {
-    Block l;                           // unit lower triangular
-    BlockVector inverse_d;             // 1 / d
-    std::array<int, D> transposition;  // of P, applied in order
+    Block l;                    // unit lower triangular
+    BlockVector inverse_d;      // 1 / d
+    std::array<int, D> gather;  // P y = (y[gather[0]], y[gather[1]], ...)
     // y = D_k^-1 y, column by column.
     template <typename M>
     void apply(M& y) const;
