@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <type_traits>
 #include <utility>
@@ -361,8 +362,19 @@ void LbfgsMemory::reset(int memory, std::size_t dofs) {
   memory_ = std::clamp(memory, 1, kMaxMemory);
   slots_ = memory_ + 1;
   dofs_ = dofs;
-  s_.resize(dofs * static_cast<std::size_t>(slots_));
-  y_.resize(dofs * static_cast<std::size_t>(slots_));
+  // Every vector on a cache line of its own (kLine doubles), and a padding of whole lines
+  // after each that spreads their starts evenly over 4 KB: vectors of a power-of-two size
+  // (2D N = 1024: 16 KB) would otherwise all start at the same address modulo 4 KB, and a load
+  // from one waits for a store to another at the same address modulo 4 KB (the processor
+  // compares only those bits before it knows the whole address).
+  constexpr std::size_t kLine = 8;
+  const std::size_t vectors = 2 * static_cast<std::size_t>(slots_) + 2;
+  const std::size_t pad = std::max<std::size_t>(1, 4096 / (8 * kLine * vectors)) * kLine;
+  stride_ = (dofs + kLine - 1) / kLine * kLine + pad;
+  buffer_.resize(vectors * stride_ + kLine);
+  const auto address = reinterpret_cast<std::uintptr_t>(buffer_.data());
+  const std::size_t misaligned = address % (8 * kLine);
+  base_ = misaligned == 0 ? 0 : (8 * kLine - misaligned) / 8;
   clear();
 }
 
@@ -391,11 +403,11 @@ double LbfgsMemory::direction(double gamma, const double* g, double* d, double& 
     return slope;
   }
   std::size_t offset[kMaxMemory];
-  for (int a = 0; a < k; ++a) offset[a] = static_cast<std::size_t>(slot_[a]) * dofs_;
+  for (int a = 0; a < k; ++a) offset[a] = static_cast<std::size_t>(slot_[a]) * stride_;
   double sg[kMaxMemory];
   double yg[kMaxMemory];
   with_count(k, [&](auto count) {
-    pass_dots<decltype(count)::value>(avx2_, s_.data(), y_.data(), offset, g, dofs_, sg, yg);
+    pass_dots<decltype(count)::value>(avx2_, s_base(), y_base(), offset, g, dofs_, sg, yg);
   });
   if (pending_) {
     // The newest pair's entries with the older ones: s_a.y_new = s_a.g - s_a.g_old and
@@ -435,7 +447,7 @@ double LbfgsMemory::direction(double gamma, const double* g, double* d, double& 
   }
   double slope = 0.0;
   with_count(k, [&](auto count) {
-    slope = pass_combine<D, decltype(count)::value>(avx2_, s_.data(), y_.data(), offset, cs, cy,
+    slope = pass_combine<D, decltype(count)::value>(avx2_, s_base(), y_base(), offset, cs, cy,
                                                     -gamma, g, d, dofs_, largest2);
   });
   return slope;
@@ -462,13 +474,11 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
   LbfgsMemory& memory = ws.memory;
   memory.reset(params.memory, dofs);
   const bool avx2 = memory.uses_avx2();
-  ws.g.resize(dofs);
-  ws.d.resize(dofs);
   // Flat views of the coordinates (Vec<D> is D contiguous doubles). The vector work of an
   // iteration: the direction's two passes over the stored pairs, the step, and the new pair.
   double* const x = system.config.position.data()->data();
-  double* const g = ws.g.data();
-  double* const d = ws.d.data();
+  double* const g = memory.gradient();
+  double* const d = memory.step_direction();
   auto force = [&]() { return static_cast<const double*>(system.force.data()->data()); };
   auto take_gradient = [&]() {
     const double* f = force();

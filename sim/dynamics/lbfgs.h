@@ -14,8 +14,8 @@
 // of the LAMMPS comparison) whole Newton runs with it take 0.61x the force evaluations they took
 // with FIRE fallbacks, each evaluation with the energy (compute_forces_energy: no virial). Its
 // vector work per iteration is four passes over the coordinates (the direction's two, the step,
-// the new pair), in `perf` 0.86 of an evaluation in 2D N = 1024 and 0.49 in 3D N = 512
-// (docs/benchmarks.md).
+// the new pair), in `perf` 0.69 of an evaluation in 2D N = 1024 (0.86 before the layout of
+// LbfgsMemory::reset) and 0.49 in 3D N = 512 (docs/benchmarks.md).
 //
 // Stops when the largest net force is below force_tol (absolute, K D_s), after max_iterations,
 // when a line search fails even along steepest descent, or after max_stalled iterations
@@ -74,8 +74,12 @@ class LbfgsMemory {
   bool uses_avx2() const { return avx2_; }
 
   // Where the next pair's s and y are written (columns not among the stored ones).
-  double* next_s() { return s_.data() + static_cast<std::size_t>(next_slot()) * dofs_; }
-  double* next_y() { return y_.data() + static_cast<std::size_t>(next_slot()) * dofs_; }
+  double* next_s() { return s_base() + static_cast<std::size_t>(next_slot()) * stride_; }
+  double* next_y() { return y_base() + static_cast<std::size_t>(next_slot()) * stride_; }
+  // Two more vectors of dofs values, laid out with the columns (lbfgs_relax's gradient and
+  // direction; see reset()).
+  double* gradient() { return s_base() + 2 * static_cast<std::size_t>(slots_) * stride_; }
+  double* step_direction() { return gradient() + stride_; }
   // Keeps the pair written into next_s() and next_y(), with s.y > 0 and y.y; the oldest pair is
   // dropped if the memory is full.
   void push(double sy, double yy);
@@ -87,16 +91,21 @@ class LbfgsMemory {
 
  private:
   int next_slot() const { return stored_ == 0 ? 0 : (slot_[stored_ - 1] + 1) % slots_; }
+  double* s_base() { return buffer_.data() + base_; }
+  double* y_base() { return s_base() + static_cast<std::size_t>(slots_) * stride_; }
 
   std::size_t dofs_ = 0;
+  std::size_t stride_ = 0;  // doubles from one vector to the next in buffer_
   int memory_ = 0;
   int slots_ = 0;  // memory + 1: the spare column takes the pair being written
   int stored_ = 0;
   bool pending_ = false;  // the newest pair's cross terms are still to be formed
   bool avx2_ = simd::cpu_has_avx2();
   int slot_[kMaxMemory] = {};  // the stored pairs' columns, oldest first
-  std::vector<double> s_;      // slots columns of dofs values each
-  std::vector<double> y_;
+  // The columns s (slots of them), then y, then gradient() and step_direction(), stride_
+  // apart from buffer_[base_] (the first cache line boundary in buffer_ when it was allocated).
+  std::vector<double> buffer_;
+  std::size_t base_ = 0;
   // s_a.y_b and y_a.y_b by column, and s_a.g and y_a.g at the last direction's gradient.
   double sy_[kMaxMemory + 1][kMaxMemory + 1] = {};
   double yy_[kMaxMemory + 1][kMaxMemory + 1] = {};
@@ -105,10 +114,9 @@ class LbfgsMemory {
 };
 
 // Scratch kept between relaxations (allocations only: every relaxation starts without memory).
+// The gradient and the direction are the memory's gradient() and step_direction().
 struct LbfgsWorkspace {
   LbfgsMemory memory;
-  std::vector<double> g;  // gradient (-F) at the current positions
-  std::vector<double> d;  // direction
 };
 
 template <int D>
