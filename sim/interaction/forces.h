@@ -43,20 +43,42 @@ double accumulate_pair_forces(const Configuration<D>& c, const NeighborList<D>& 
   double r2_sum = 0.0;
   long long touching = 0;
   Mat<D> virial = Mat<D>::Zero();
+  auto add = [&](std::uint32_t i, std::uint32_t j, const Vec<D>& d, double r2, const PairTerm& t) {
+    const Vec<D> fij = t.force_over_r * d;
+    f[i] += fij;
+    f[j] -= fij;
+    if constexpr (kWithEnergy) energy += t.energy;
+    if constexpr (kWithSums) {
+      virial.noalias() += d * fij.transpose();
+      r2_sum += r2;
+      ++touching;
+    }
+  };
+  // Touching pairs by twos (HarmonicContact's two-pair form), each added in the list's order:
+  // the same terms and the same sums as one pair at a time.
+  struct Held {
+    std::uint32_t i;
+    std::uint32_t j;
+    Vec<D> d;
+    double r2;
+    double sigma;
+  } held{0, 0, Vec<D>::Zero(), 0.0, 0.0};
+  bool holding = false;
   for_each_touching_pair(
       c, list, [&](std::uint32_t i, std::uint32_t j, const Vec<D>& d, double r2, double sigma) {
-        const double r = std::sqrt(r2);
-        const PairTerm t = contact(r, sigma);
-        const Vec<D> fij = t.force_over_r * d;
-        f[i] += fij;
-        f[j] -= fij;
-        if constexpr (kWithEnergy) energy += t.energy;
-        if constexpr (kWithSums) {
-          virial.noalias() += d * fij.transpose();
-          r2_sum += r2;
-          ++touching;
+        if (!holding) {
+          held = {i, j, d, r2, sigma};
+          holding = true;
+          return;
         }
+        PairTerm a;
+        PairTerm b;
+        contact(held.r2, held.sigma, r2, sigma, a, b);
+        add(held.i, held.j, held.d, held.r2, a);
+        add(i, j, d, r2, b);
+        holding = false;
       });
+  if (holding) add(held.i, held.j, held.d, held.r2, contact(std::sqrt(held.r2), held.sigma));
   if constexpr (kWithSums) {
     sums->energy = energy;
     sums->virial = virial;

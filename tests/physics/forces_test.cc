@@ -275,5 +275,56 @@ TYPED_TEST(ForceInvariants, OffsetRepresentationDoesNotMatter) {
   }
 }
 
+TYPED_TEST(ForceInvariants, PairsByTwosGiveTheBitsOfOnePairAtATime) {
+  constexpr int D = TypeParam::value;
+  // compute_forces evaluates the touching pairs two at a time (HarmonicContact's two-pair form,
+  // packed square roots and divisions); the contact law one pair at a time, in the list's order,
+  // must give the same forces, energy and virial bit for bit: IEEE square roots and divisions
+  // are correctly rounded whatever the register. With the particles taken one fewer at a time
+  // the number of touching pairs is odd in some cases and even in others (the last pair then
+  // has no partner).
+  const Configuration<D> full = overlapping_configuration<D>(0.37, 7);
+  int odd = 0;
+  int even = 0;
+  for (int drop = 0; drop < 6; ++drop) {
+    Configuration<D> c = full;
+    c.position.resize(c.position.size() - drop);
+    c.diameter.resize(c.diameter.size() - drop);
+    NeighborList<D> list(1.4, kSkin);
+    list.build(c);
+    const HarmonicContact contact(kStiffness);
+    std::vector<Vec<D>> reference(c.position.size(), Vec<D>::Zero());
+    PairSums<D> expected;
+    for_each_touching_pair(
+        c, list, [&](std::uint32_t i, std::uint32_t j, const Vec<D>& d, double r2, double sigma) {
+          const PairTerm t = contact(std::sqrt(r2), sigma);
+          const Vec<D> fij = t.force_over_r * d;
+          reference[i] += fij;
+          reference[j] -= fij;
+          expected.energy += t.energy;
+          expected.virial.noalias() += d * fij.transpose();
+          expected.r2_sum += r2;
+          ++expected.touching;
+        });
+    std::vector<Vec<D>> f;
+    PairSums<D> sums;
+    compute_forces<D, true>(c, list, contact, f, &sums);
+    (expected.touching % 2 == 1 ? odd : even) += 1;
+    SCOPED_TRACE(std::to_string(expected.touching) + " touching pairs");
+    EXPECT_EQ(sums.touching, expected.touching);
+    EXPECT_EQ(sums.energy, expected.energy);
+    EXPECT_EQ(sums.r2_sum, expected.r2_sum);
+    for (int a = 0; a < D * D; ++a) EXPECT_EQ(sums.virial.data()[a], expected.virial.data()[a]);
+    ASSERT_EQ(f.size(), reference.size());
+    for (std::size_t i = 0; i < f.size(); ++i) {
+      for (int a = 0; a < D; ++a) EXPECT_EQ(f[i][a], reference[i][a]) << "particle " << i;
+    }
+    EXPECT_EQ(compute_forces_energy<D>(c, list, contact, f), expected.energy);
+  }
+  // Both parities were exercised.
+  EXPECT_GT(odd, 0);
+  EXPECT_GT(even, 0);
+}
+
 }  // namespace
 }  // namespace sim
