@@ -221,18 +221,23 @@ void pairs_sse2(const Key* __restrict key, const double* __restrict block, std::
 [[gnu::target("avx2")]] void pairs_avx2(const Key* __restrict key, const double* __restrict block,
                                         std::size_t count, const double* __restrict x,
                                         double* __restrict y) {
-  for (std::size_t e = 0; e < count; ++e) {
-    double* yp = y + 4 * key[e].first;
-    double* yq = y + 4 * key[e].second;
-    const double* k = block + 12 * e;
-    const __m256d d = _mm256_sub_pd(_mm256_loadu_pd(x + 4 * key[e].first),
-                                    _mm256_loadu_pd(x + 4 * key[e].second));
-    const __m256d t = _mm256_add_pd(
-        _mm256_add_pd(_mm256_mul_pd(_mm256_loadu_pd(k), _mm256_permute4x64_pd(d, 0x00)),
-                      _mm256_mul_pd(_mm256_loadu_pd(k + 4), _mm256_permute4x64_pd(d, 0x55))),
-        _mm256_mul_pd(_mm256_loadu_pd(k + 8), _mm256_permute4x64_pd(d, 0xaa)));
-    _mm256_storeu_pd(yp, _mm256_add_pd(_mm256_loadu_pd(yp), t));
-    _mm256_storeu_pd(yq, _mm256_sub_pd(_mm256_loadu_pd(yq), t));
+  for (std::size_t e = 0; e < count;) {
+    const std::uint32_t p = key[e].first;
+    double* yp = y + 4 * p;
+    const __m256d xp = _mm256_loadu_pd(x + 4 * p);
+    __m256d sp = _mm256_loadu_pd(yp);
+    for (; e < count && key[e].first == p; ++e) {
+      double* yq = y + 4 * key[e].second;
+      const double* k = block + 12 * e;
+      const __m256d d = _mm256_sub_pd(xp, _mm256_loadu_pd(x + 4 * key[e].second));
+      const __m256d t = _mm256_add_pd(
+          _mm256_add_pd(_mm256_mul_pd(_mm256_loadu_pd(k), _mm256_permute4x64_pd(d, 0x00)),
+                        _mm256_mul_pd(_mm256_loadu_pd(k + 4), _mm256_permute4x64_pd(d, 0x55))),
+          _mm256_mul_pd(_mm256_loadu_pd(k + 8), _mm256_permute4x64_pd(d, 0xaa)));
+      sp = _mm256_add_pd(sp, t);
+      _mm256_storeu_pd(yq, _mm256_sub_pd(_mm256_loadu_pd(yq), t));
+    }
+    _mm256_storeu_pd(yp, sp);
   }
 }
 #endif
@@ -260,20 +265,26 @@ void ContactHessian<D>::multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) c
     y.noalias() = lower().template selfadjointView<Eigen::Lower>() * x;
   } else {
     const std::size_t n = static_cast<std::size_t>(x.size()) / 3;
-    x4_.resize(4 * n);
-    y4_.resize(4 * n);
+    // y starts 2 KB after x modulo 4 KB: two vectors allocated one after the other would start
+    // a few bytes apart modulo 4 KB (N = 512: 16 KB each), and a load of x_p would wait for the
+    // store to y_p before it (the processor compares only those bits before it knows the whole
+    // address).
+    const std::size_t gap = (4096 + 2048 - (8 * 4 * n) % 4096) % 4096 / 8;
+    xy4_.resize(8 * n + gap);
+    double* const x4 = xy4_.data();
+    double* const y4 = x4 + 4 * n + gap;
     for (std::size_t i = 0; i < n; ++i) {
       for (int a = 0; a < 3; ++a) {
-        x4_[4 * i + a] = x[3 * i + a];
-        y4_[4 * i + a] = shift_ * x[3 * i + a];
+        x4[4 * i + a] = x[3 * i + a];
+        y4[4 * i + a] = shift_ * x[3 * i + a];
       }
-      x4_[4 * i + 3] = 0.0;
-      y4_[4 * i + 3] = 0.0;
+      x4[4 * i + 3] = 0.0;
+      y4[4 * i + 3] = 0.0;
     }
-    pairs_kernel(avx2_)(keys_.data(), padded_.data(), keys_.size(), x4_.data(), y4_.data());
+    pairs_kernel(avx2_)(keys_.data(), padded_.data(), keys_.size(), x4, y4);
     y.resize(x.size());
     for (std::size_t i = 0; i < n; ++i) {
-      for (int a = 0; a < 3; ++a) y[3 * i + a] = y4_[4 * i + a];
+      for (int a = 0; a < 3; ++a) y[3 * i + a] = y4[4 * i + a];
     }
   }
 }

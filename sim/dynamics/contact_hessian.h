@@ -105,10 +105,9 @@ class ContactHessian {
   mutable Matrix matrix_;  // values filled by lower() when first asked after assemble()
   mutable bool lower_filled_ = false;
   // 3D: each key's block by columns of 4 (the last value of each 0), and multiply()'s vectors
-  // by particles of 4.
+  // x and y by particles of 4, in one buffer (see multiply()).
   std::vector<double> padded_;
-  mutable std::vector<double> x4_;
-  mutable std::vector<double> y4_;
+  mutable std::vector<double> xy4_;
   bool avx2_ = D == 3 && simd::cpu_has_avx2();
 };
 
