@@ -262,7 +262,27 @@ void ContactHessian<D>::use_avx2(bool on) {
 template <int D>
 void ContactHessian<D>::multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
   if constexpr (D == 2) {
-    y.noalias() = lower().template selfadjointView<Eigen::Lower>() * x;
+    // A block (by columns) and a particle's two values each fill an SSE2 register; y_p kept in
+    // one over the keys (p, q) that follow one another.
+    const std::size_t count = keys_.size();
+    y = shift_ * x;
+    const double* const xs = x.data();
+    double* const ys = y.data();
+    const double* const k = blocks_.data()->data();
+    for (std::size_t e = 0; e < count;) {
+      const std::uint32_t p = keys_[e].first;
+      const Pair xp = simd::load(xs + 2 * p);
+      Pair sp = simd::load(ys + 2 * p);
+      for (; e < count && keys_[e].first == p; ++e) {
+        double* const yq = ys + 2 * keys_[e].second;
+        const Pair d = xp - simd::load(xs + 2 * keys_[e].second);
+        const Pair t =
+            simd::load(k + 4 * e) * splat(d[0]) + simd::load(k + 4 * e + 2) * splat(d[1]);
+        sp += t;
+        simd::store(yq, simd::load(yq) - t);
+      }
+      simd::store(ys + 2 * p, sp);
+    }
   } else {
     const std::size_t n = static_cast<std::size_t>(x.size()) / 3;
     // y starts 2 KB after x modulo 4 KB: two vectors allocated one after the other would start

@@ -45,16 +45,17 @@ class ContactHessian {
                 double shift, bool stabilize_rattlers);
 
   // Lower triangle of H + shift I, D N square; dof a of particle i is row D i + a. Its values
-  // are filled from the pairs' blocks on the first call after assemble() (in 3D only Newton's
+  // are filled from the pairs' blocks on the first call after assemble() (only Newton's
   // factorisations need them, the products use the blocks).
   const Matrix& lower() const {
     if (!lower_filled_) fill_lower();
     return matrix_;
   }
 
-  // y = (H + shift I) x. In 3D from the pairs' blocks, y_p += k (x_p - x_q), y_q -= k (x_p - x_q)
-  // over the keys in order after y = shift x, by SSE2 or AVX2 with the same bits (each element by
-  // the same operations in the same order, as in BlockLdlt); in 2D Eigen's product of lower().
+  // y = (H + shift I) x from the pairs' blocks, y_p += k (x_p - x_q), y_q -= k (x_p - x_q) over
+  // the keys in order after y = shift x; in 3D by SSE2 or AVX2 with the same bits (each element
+  // by the same operations in the same order, as in BlockLdlt), in 2D by SSE2. lower() is not
+  // needed for it.
   void multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
   // The kernel: AVX2 if `on` and the processor has it (the default), else SSE2 (for tests).
   // Always off in 2D.

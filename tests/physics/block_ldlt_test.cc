@@ -220,9 +220,21 @@ TEST(BlockLdltKernels, Avx2AndSse2GiveTheSameBits) {
   }
 }
 
-// ContactHessian::multiply in 3D, from the pairs' blocks, is the product with the assembled
-// matrix (to round-off: other sums of the same terms), and its SSE2 and AVX2 kernels give the
-// same bits. (In 2D multiply is that product.)
+// ContactHessian::multiply, from the pairs' blocks, is the product with the assembled matrix
+// (to round-off: other sums of the same terms); in 3D its SSE2 and AVX2 kernels give the same
+// bits.
+TEST(BlockLdltKernels, HessianProductFromThePairsIsTheMatrixProduct2D) {
+  for (const double p_tilde : {0.05, 1e-3}) {
+    const ContactHessian<2> h = hessian_of<2>(testing::jammed<2>(256, p_tilde, 3), kHessianShift);
+    const Eigen::VectorXd x = random_vector(h.lower().rows(), 5);
+    const Eigen::VectorXd exact = h.lower().selfadjointView<Eigen::Lower>() * x;
+    Eigen::VectorXd y;
+    h.multiply(x, y);
+    // As in 3D below: <~ 10 terms of size <~ K max|x| per entry.
+    EXPECT_LT((y - exact).cwiseAbs().maxCoeff(), 2e-12 * x.cwiseAbs().maxCoeff()) << p_tilde;
+  }
+}
+
 TEST(BlockLdltKernels, HessianProductFromThePairsIsTheMatrixProduct) {
   for (const double p_tilde : {0.05, 1e-3}) {
     ContactHessian<3> h = hessian_of<3>(testing::jammed<3>(128, p_tilde, 3), kHessianShift);
