@@ -54,14 +54,17 @@ void update_sse2(double* __restrict y, const int* __restrict row, const double* 
 }
 
 // The forward pass over the n columns (start: where each column's blocks begin): z_r -= L(r, i)
-// z_i over the blocks of each column i, columns in order.
+// z_i over the blocks of each column i, columns in order. A column whose z_i is zero subtracts
+// nothing (only zeros, whose sign no later operation reads) and is skipped: a correction
+// column's right-hand side has two particles, and z stays zero outside their ancestors in the
+// elimination tree, about half of L's blocks in 3D N = 512 (the dense tail is on every path).
 void forward_sse2(double* __restrict z, const int* __restrict start, const int* __restrict row,
                   const double* __restrict value, int n) {
   for (int i = 0; i < n; ++i) {
     const double zi0 = z[4 * i];
     const double zi1 = z[4 * i + 1];
     const double zi2 = z[4 * i + 2];
-    if (zi0 == 0.0 && zi1 == 0.0 && zi2 == 0.0) continue;  // see forward_avx2
+    if (zi0 == 0.0 && zi1 == 0.0 && zi2 == 0.0) continue;
     const Pair a0 = splat(zi0);
     const Pair a1 = splat(zi1);
     const Pair a2 = splat(zi2);
@@ -126,10 +129,6 @@ void backward_sse2(double* __restrict z, const int* __restrict start, const int*
                                           const int* __restrict row, const double* __restrict value,
                                           int n) {
   for (int i = 0; i < n; ++i) {
-    // A column whose z_i is zero subtracts nothing (only zeros, whose sign no later operation
-    // reads): skipped. A correction column's right-hand side has two particles, and its z_i
-    // stays zero outside their ancestors in the elimination tree, about half of L's blocks in
-    // 3D N = 512 (the dense tail is on every path).
     if (z[4 * i] == 0.0 && z[4 * i + 1] == 0.0 && z[4 * i + 2] == 0.0) continue;
     const __m256d a0 = _mm256_broadcast_sd(z + 4 * i);
     const __m256d a1 = _mm256_broadcast_sd(z + 4 * i + 1);

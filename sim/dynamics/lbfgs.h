@@ -14,8 +14,9 @@
 // of the LAMMPS comparison) whole Newton runs with it take 0.61x the force evaluations they took
 // with FIRE fallbacks, each evaluation with the energy (compute_forces_energy: no virial). Its
 // vector work per iteration is four passes over the coordinates (the direction's two, the step,
-// the new pair), in `perf` 0.69 of an evaluation in 2D N = 1024 (0.86 before the layout of
-// LbfgsMemory::reset) and 0.49 in 3D N = 512 (docs/benchmarks.md).
+// the new pair), in `perf` of a Newton run of 2D N = 1024 at p~ = 1e-3 0.66 of the time of all
+// its evaluations with the energy (0.75 before the layout of LbfgsMemory::reset), and in 3D
+// N = 512 0.49 of an evaluation (docs/benchmarks.md).
 //
 // Stops when the largest net force is below force_tol (absolute, K D_s), after max_iterations,
 // when a line search fails even along steepest descent, or after max_stalled iterations

@@ -71,9 +71,7 @@ double accumulate_pair_forces(const Configuration<D>& c, const NeighborList<D>& 
           holding = true;
           return;
         }
-        PairTerm a;
-        PairTerm b;
-        contact(held.r2, held.sigma, r2, sigma, a, b);
+        const auto [a, b] = contact(held.r2, held.sigma, r2, sigma);
         add(held.i, held.j, held.d, held.r2, a);
         add(i, j, d, r2, b);
         holding = false;

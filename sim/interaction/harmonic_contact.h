@@ -8,6 +8,7 @@
 // boxes or lists (see PairLoop).
 #pragma once
 
+#include <array>
 #include <cmath>
 
 #if defined(__SSE2__)
@@ -38,19 +39,18 @@ class HarmonicContact {
   // so each term has the bits operator() gives it. The square root and the division take most
   // of a pair's time, and the divider they share takes two lanes in about the time of one.
   // Precondition: 0 < r^2 < sigma^2 for both.
-  void operator()(double r2_a, double sigma_a, double r2_b, double sigma_b, PairTerm& a,
-                  PairTerm& b) const {
+  std::array<PairTerm, 2> operator()(double r2_a, double sigma_a, double r2_b,
+                                     double sigma_b) const {
 #if defined(__SSE2__)
     const __m128d r = _mm_sqrt_pd(_mm_set_pd(r2_b, r2_a));  // lanes: a, b
     const __m128d overlap = _mm_sub_pd(_mm_set_pd(sigma_b, sigma_a), r);
     const __m128d energy = _mm_mul_pd(_mm_mul_pd(_mm_set1_pd(0.5 * stiffness_), overlap), overlap);
     const __m128d force_over_r = _mm_div_pd(_mm_mul_pd(_mm_set1_pd(stiffness_), overlap), r);
-    a = {_mm_cvtsd_f64(energy), _mm_cvtsd_f64(force_over_r)};
-    b = {_mm_cvtsd_f64(_mm_unpackhi_pd(energy, energy)),
-         _mm_cvtsd_f64(_mm_unpackhi_pd(force_over_r, force_over_r))};
+    return {PairTerm{_mm_cvtsd_f64(energy), _mm_cvtsd_f64(force_over_r)},
+            PairTerm{_mm_cvtsd_f64(_mm_unpackhi_pd(energy, energy)),
+                     _mm_cvtsd_f64(_mm_unpackhi_pd(force_over_r, force_over_r))}};
 #else
-    a = (*this)(std::sqrt(r2_a), sigma_a);
-    b = (*this)(std::sqrt(r2_b), sigma_b);
+    return {(*this)(std::sqrt(r2_a), sigma_a), (*this)(std::sqrt(r2_b), sigma_b)};
 #endif
   }
 
