@@ -280,24 +280,32 @@ double NeighborList<D>::allowed_displacement(const Configuration<D>& c) const {
   const double s = c.box.length(0) / reference_length_x_;
   const double sigma_min = s * shear_sigma_min(c.box.strain() - reference_strain_);
   // A pair of contact distance sigma not listed was at least sigma + skin apart: it stays out
-  // of contact while sigma_min (sigma + skin) - 2 max|u| >= sigma. Linear in sigma, so the
-  // tightest of all pairs is at the smallest or the largest.
+  // of contact while sigma_min (sigma + skin) - (u_(1) + u_(2)) >= sigma. Linear in sigma, so
+  // the tightest of all pairs is at the smallest or the largest. Half of it, against the mean
+  // of the two largest |u| (nonaffine_bound()).
   const auto room = [&](double sigma) { return sigma_min * (sigma + skin_) - sigma; };
   return 0.5 * std::min(room(smallest_), room(cutoff_));
 }
 
 template <int D>
-double NeighborList<D>::max_nonaffine_displacement(const Configuration<D>& c) const {
+double NeighborList<D>::nonaffine_bound(const Configuration<D>& c) const {
   const double s = c.box.length(0) / reference_length_x_;
   const double dg = c.box.strain() - reference_strain_;
-  double worst = 0.0;
+  // The two largest |u_i|^2: a pair's separation changes by at most |u_i| + |u_j|, at most the
+  // sum of the two largest (i != j; a particle and its own image move together).
+  double first = 0.0;
+  double second = 0.0;
   for (int i = 0; i < c.size(); ++i) {
     Vec<D> affine = reference_[i];
     affine[0] += dg * affine[1];
     affine *= s;
-    worst = std::max(worst, c.box.minimum_image(c.position[i] - affine).squaredNorm());
+    const double u2 = c.box.minimum_image(c.position[i] - affine).squaredNorm();
+    if (u2 > second) {
+      second = std::min(first, u2);
+      first = std::max(first, u2);
+    }
   }
-  return std::sqrt(worst);
+  return 0.5 * (std::sqrt(first) + std::sqrt(second));
 }
 
 template <int D>
@@ -306,7 +314,7 @@ bool NeighborList<D>::update(const Configuration<D>& c, double max_step) {
   motion_bound_ += max_step;
   const double allowed = allowed_displacement(c);
   if (motion_bound_ < allowed) return false;
-  motion_bound_ = max_nonaffine_displacement(c);
+  motion_bound_ = nonaffine_bound(c);
   if (motion_bound_ < allowed) return false;
   build(c);
   return true;

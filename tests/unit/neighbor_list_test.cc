@@ -377,6 +377,53 @@ TYPED_TEST(NeighborListTest, StaysCompleteUnderShearMovesAndScaling) {
   }
 }
 
+// Two small grains (contact distance 1) just beyond the list radius along x, in a box of the
+// cell path, with nothing else near them.
+template <int D>
+Configuration<D> lone_pair(double gap) {
+  Configuration<D> c;
+  c.box = LeesEdwardsBox<D>(cell_box<D>(), 0.0);
+  c.diameter = {1.0, 1.0};
+  c.position.assign(2, c.box.lengths() / 2.0);
+  c.position[0][0] -= 0.5 * (1.0 + kSkin + gap);
+  c.position[1][0] += 0.5 * (1.0 + kSkin + gap);
+  return c;
+}
+
+// A pair's separation changes by at most |u_i| + |u_j|, so the list may let the two largest
+// non-affine displacements add up to the skin. Two grains closing head on, each 0.01 per move:
+// the list must be rebuilt before they touch (a bound on one displacement alone would miss
+// them), and while one grain moves alone it lasts until that grain has crossed nearly the
+// whole skin (twice as far as the largest displacement alone would allow).
+TYPED_TEST(NeighborListTest, TwoLargestDisplacementsUseUpTheSkin) {
+  constexpr int D = TypeParam::value;
+  for (bool both : {true, false}) {
+    SCOPED_TRACE(both ? "both move" : "one moves");
+    auto c = lone_pair<D>(0.005);
+    NeighborList<D> list(kCutoff, kSkin);
+    list.build(c);
+    ASSERT_TRUE(list.interior().empty() && list.boundary().empty());
+    constexpr double kMove = 0.01;
+    double travelled = 0.0;  // by grain 0
+    double first_rebuild = -1.0;
+    while (c.position[1][0] - c.position[0][0] > 0.9) {
+      c.position[0][0] += kMove;
+      if (both) c.position[1][0] -= kMove;
+      travelled += kMove;
+      const bool rebuilt = list.update(c, kMove);
+      if (rebuilt && first_rebuild < 0.0) first_rebuild = travelled;
+      check_list(c, list, rebuilt, "moved " + std::to_string(travelled));
+      if (::testing::Test::HasFailure()) return;
+    }
+    ASSERT_GT(first_rebuild, 0.0);
+    // The skin closes at 0.15 each (both) or 0.3 (one); the first rebuild comes within a move
+    // of that (the sums of 0.01 round either way at 1e-16), not earlier.
+    const double skin_used = both ? 0.5 * kSkin : kSkin;
+    EXPECT_GE(first_rebuild, skin_used - kMove - 1e-9);
+    EXPECT_LE(first_rebuild, skin_used + kMove + 1e-9);
+  }
+}
+
 TEST(NeighborListErrors, RejectsNonPositiveCutoffOrSkin) {
   EXPECT_THROW(NeighborList<2>(0.0, 0.3), std::invalid_argument);
   EXPECT_THROW(NeighborList<3>(1.4, 0.0), std::invalid_argument);
