@@ -10,7 +10,7 @@ the same strain steps by
   - yieldscale simulate --from: FIRE with the predictor (default), without it, and at the
     default tolerance,
 each repeated; a run of 0 steps of each program gives the start-up cost to subtract. Further
-packings of each case (seeds 2..K, K = 3 at p~ = 0.05 and 6 at 1e-3, or --packings K) are
+packings of each case (seeds 2..K, K = 6 or --packings K) are
 sheared the same way by LAMMPS CG and FIRE and yieldscale FIRE and Newton at the matched
 tolerance: after the first plastic event the cost depends on the packing's path.
 
@@ -40,17 +40,16 @@ CASES = [  # (dimension, N, p~, strain steps): fewer steps for the two slow case
     (2, 1024, 0.05, 100), (2, 1024, 1e-3, 50),
     (3, 512, 0.05, 100), (3, 512, 1e-3, 50),
 ]
-# Packings per case (seeds 1..K) unless --packings is given: at p~ = 1e-3 most strain steps of
-# the larger systems cross plastic events, and which minimum an instability ends in, and so
-# the cost of the steps after it, changes with the last bits of either program's arithmetic
-# (one avalanche of 3D N = 512 took 7.8k L-BFGS iterations on one path and a few hundred on
-# another): there the median needs more packings than where events are rare.
-PACKINGS_RARE_EVENTS = 3
-PACKINGS_MANY_EVENTS = 6
+# Packings per case (seeds 1..K) unless --packings is given. After a plastic event the cost
+# of the steps that follow depends on the path, and which minimum an instability ends in
+# changes with the last bits of either program's arithmetic (one avalanche of 3D N = 512 at
+# p~ = 1e-3 took 7.8k L-BFGS iterations on one path and a few hundred on another). At
+# p~ = 1e-3 most strain steps cross events; at 0.05 they are rare but still most of Newton's
+# cost (3D N = 512: the 2 drops of 100 steps made 59% of its evaluations, and three packings
+# gave ratios of 8.8 to 11.1). So every case takes six, as many as its median needs at 1e-3.
+PACKINGS = 6
 
 
-def default_packings(p):
-    return PACKINGS_MANY_EVENTS if p < 0.01 else PACKINGS_RARE_EVENTS
 SPLIT_VARIANTS = ("lmp_cg", "lmp_fire", "ys", "ys_newton")
 FLOOR_EVALS = 20     # median evaluations per rising step read as 'a handful' in the text
 TIGHT_PTOL = 1e-6    # pressure band of the extra mu check (both programs)
@@ -995,8 +994,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--packings", type=int,
                     help="packings per case (seeds 1..K; the detailed tables are seed 1's; "
-                         f"default {PACKINGS_RARE_EVENTS} at p~ = 0.05 and "
-                         f"{PACKINGS_MANY_EVENTS} at 1e-3)")
+                         f"default {PACKINGS})")
     ap.add_argument("--micro-steps", type=int, default=5000)
     ap.add_argument("--micro-repeats", type=int, default=5)
     ap.add_argument("--cases", help="comma-separated indices into the case list (testing)")
@@ -1041,7 +1039,7 @@ def main():
     for d, n, p, steps in cases:
         bl.log(f"case {case_name(d, n, p)}")
         results.append(measure_case(r, d, n, p, args.steps or steps, args.repeats,
-                                    args.packings or default_packings(p)))
+                                    args.packings or PACKINGS))
     bl.log("pair-loop micro benchmark")
     micro = {}
     for d, n in ((2, 1024), (3, 512)):

@@ -9,8 +9,8 @@
 #   env LAMMPS_SCRIPTS  folder with in.aqs2d, in.aqs3d, relax.inc, make_table.py
 #                       (default /work/shared/lammps)
 #   env RESULTS         report path (default tests/bench/results/lammps_compare.md)
-# Installs the Debian package `lammps` if `lmp` is missing. About 17 minutes on 2 cores
-# (three packings per case at p~ = 0.05 and six at 1e-3: --packings K after -- sets K).
+# Installs the Debian package `lammps` if `lmp` is missing. About 20 minutes on 2 cores
+# (six packings per case: --packings K after -- sets K).
 # Details: docs/benchmarks.md.
 set -euo pipefail
 
