@@ -22,7 +22,8 @@ struct System {
       : config(std::move(configuration)),
         mass(std::move(masses)),
         contact(stiffness),
-        list(*std::max_element(config.diameter.begin(), config.diameter.end()), skin) {
+        list(*std::max_element(config.diameter.begin(), config.diameter.end()), skin,
+             std::min(skin, NeighborList<D>::kNearSkin)) {
     inverse_mass.resize(mass.size());
     for (std::size_t i = 0; i < mass.size(); ++i) inverse_mass[i] = 1.0 / mass[i];
     list.build(config);

@@ -40,16 +40,20 @@ double shear_sigma_min(double g) { return std::sqrt(1.0 + 0.25 * g * g) - 0.5 * 
 }  // namespace
 
 template <int D>
-NeighborList<D>::NeighborList(double cutoff, double skin) : cutoff_(cutoff), skin_(skin) {
+NeighborList<D>::NeighborList(double cutoff, double skin, double near_skin)
+    : cutoff_(cutoff), skin_(skin), near_skin_(near_skin) {
   if (!(cutoff > 0.0) || !(skin > 0.0)) {
     throw std::invalid_argument("NeighborList: cutoff and skin must be positive");
+  }
+  if (!(near_skin > 0.0) || !(near_skin <= skin)) {
+    throw std::invalid_argument("NeighborList: the near skin must be in (0, skin]");
   }
 }
 
 template <int D>
 void NeighborList<D>::build(const Configuration<D>& c) {
-  interior_.clear();
-  boundary_.clear();
+  built_interior_.clear();
+  built_boundary_.clear();
   const double r = radius();
   bool cells = c.box.min_length() > 2.0 * r;
   for (int a = 0; a < D; ++a) cells = cells && std::floor(c.box.length(a) / r) >= 3.0;
@@ -62,11 +66,36 @@ void NeighborList<D>::build(const Configuration<D>& c) {
   sort_pairs(c.size());
   smallest_ =
       c.diameter.empty() ? cutoff_ : *std::min_element(c.diameter.begin(), c.diameter.end());
-  reference_ = c.position;
-  reference_strain_ = c.box.strain();
-  reference_length_x_ = c.box.length(0);
-  motion_bound_ = 0.0;
+  built_.position = c.position;
+  built_.strain = c.box.strain();
+  built_.length_x = c.box.length(0);
   ++builds_;
+  refresh(c);
+  --refreshes_;  // counted as the build's
+}
+
+template <int D>
+void NeighborList<D>::refresh(const Configuration<D>& c) {
+  // Filtered in the built lists' order, so the listed pairs are sorted as they are.
+  const Vec<D>* x = c.position.data();
+  const double* diameter = c.diameter.data();
+  auto near = [&](std::uint32_t i, std::uint32_t j, const Vec<D>& d) {
+    const double reach = 0.5 * (diameter[i] + diameter[j]) + near_skin_;
+    return d.squaredNorm() < reach * reach;
+  };
+  interior_.clear();
+  for (const auto& p : built_interior_) {
+    if (near(p.first, p.second, x[p.first] - x[p.second])) interior_.push_back(p);
+  }
+  boundary_.clear();
+  for (const auto& p : built_boundary_) {
+    if (near(p.i, p.j, x[p.i] - x[p.j] - c.box.image_shift(p.image))) boundary_.push_back(p);
+  }
+  listed_.position = c.position;
+  listed_.strain = c.box.strain();
+  listed_.length_x = c.box.length(0);
+  motion_bound_ = 0.0;
+  ++refreshes_;
 }
 
 template <int D>
@@ -74,17 +103,17 @@ void NeighborList<D>::add_pair(std::uint32_t i, std::uint32_t j, const std::arra
   bool zero = true;
   for (int a = 0; a < D; ++a) zero = zero && n[a] == 0;
   if (zero) {
-    interior_.emplace_back(i, j);
+    built_interior_.emplace_back(i, j);
   } else {
-    boundary_.push_back({i, j, n});
+    built_boundary_.push_back({i, j, n});
   }
 }
 
 template <int D>
 void NeighborList<D>::sort_pairs(int n) {
-  sort_grouped(interior_, std::less<>(), n, interior_scratch_, sort_start_);
+  sort_grouped(built_interior_, std::less<>(), n, interior_scratch_, sort_start_);
   sort_grouped(
-      boundary_,
+      built_boundary_,
       [](const ImagePair& a, const ImagePair& b) {
         if (a.i != b.i) return a.i < b.i;
         if (a.j != b.j) return a.j < b.j;
@@ -276,30 +305,33 @@ void NeighborList<D>::build_all_pairs(const Configuration<D>& c) {
 }
 
 template <int D>
-double NeighborList<D>::allowed_displacement(const Configuration<D>& c) const {
-  const double s = c.box.length(0) / reference_length_x_;
-  const double sigma_min = s * shear_sigma_min(c.box.strain() - reference_strain_);
-  // A pair of contact distance sigma not listed was at least sigma + skin apart: it stays out
-  // of contact while sigma_min (sigma + skin) - (u_(1) + u_(2)) >= sigma. Linear in sigma, so
-  // the tightest of all pairs is at the smallest or the largest. Half of it, against the mean
-  // of the two largest |u| (nonaffine_bound()).
-  const auto room = [&](double sigma) { return sigma_min * (sigma + skin_) - sigma; };
+double NeighborList<D>::allowed_bound(const Configuration<D>& c, const Reference& from,
+                                      double reach, double margin) const {
+  const double s = c.box.length(0) / from.length_x;
+  const double sigma_min = s * shear_sigma_min(c.box.strain() - from.strain);
+  // A pair of contact distance sigma not found was at least sigma + reach apart: it stays at
+  // least sigma + margin apart while sigma_min (sigma + reach) - (u_(1) + u_(2)) >= sigma +
+  // margin. Linear in sigma, so the tightest of all pairs is at the smallest or the largest.
+  // Half of it, against the mean of the two largest |u| (nonaffine_bound()).
+  const auto room = [&](double sigma) { return sigma_min * (sigma + reach) - sigma - margin; };
   return 0.5 * std::min(room(smallest_), room(cutoff_));
 }
 
 template <int D>
-double NeighborList<D>::nonaffine_bound(const Configuration<D>& c) const {
-  const double s = c.box.length(0) / reference_length_x_;
-  const double dg = c.box.strain() - reference_strain_;
+double NeighborList<D>::nonaffine_bound(const Configuration<D>& c, const Reference& from) const {
+  const double s = c.box.length(0) / from.length_x;
+  const double dg = c.box.strain() - from.strain;
   // The two largest |u_i|^2: a pair's separation changes by at most |u_i| + |u_j|, at most the
-  // sum of the two largest (i != j; a particle and its own image move together).
+  // sum of the two largest (i != j; a particle and its own image move together). Positions are
+  // wrapped only before a build (they move continuously otherwise), so u_i needs no minimum
+  // image; were one wrapped since, its |u_i| would only be larger, and the bound still one.
   double first = 0.0;
   double second = 0.0;
   for (int i = 0; i < c.size(); ++i) {
-    Vec<D> affine = reference_[i];
+    Vec<D> affine = from.position[i];
     affine[0] += dg * affine[1];
     affine *= s;
-    const double u2 = c.box.minimum_image(c.position[i] - affine).squaredNorm();
+    const double u2 = (c.position[i] - affine).squaredNorm();
     if (u2 > second) {
       second = std::min(first, u2);
       first = std::max(first, u2);
@@ -310,13 +342,19 @@ double NeighborList<D>::nonaffine_bound(const Configuration<D>& c) const {
 
 template <int D>
 bool NeighborList<D>::update(const Configuration<D>& c, double max_step) {
-  assert(static_cast<int>(reference_.size()) == c.size());
+  assert(static_cast<int>(listed_.position.size()) == c.size());
   motion_bound_ += max_step;
-  const double allowed = allowed_displacement(c);
+  const double allowed = allowed_bound(c, listed_, near_skin_, 0.0);
   if (motion_bound_ < allowed) return false;
-  motion_bound_ = nonaffine_bound(c);
+  motion_bound_ = nonaffine_bound(c, listed_);
   if (motion_bound_ < allowed) return false;
-  build(c);
+  // The listed pairs could miss one that touches. The built ones serve while every pair they
+  // do not hold is still at least sigma_ij + near_skin apart.
+  if (nonaffine_bound(c, built_) < allowed_bound(c, built_, skin_, near_skin_)) {
+    refresh(c);
+  } else {
+    build(c);
+  }
   return true;
 }
 

@@ -1,8 +1,8 @@
 // NeighborList: the list holds exactly the brute-force O(N^2)-over-images pair set within each
-// pair's contact distance plus the skin at build time, and every pair within its contact
-// distance (hence every touching pair) after any sequence of affine shear steps, small moves and
-// box scalings followed by update(). Both the cell path and the small-box path, at strains up to
-// gamma L_y > L_x and negative.
+// pair's contact distance plus the near skin (the skin, with one reach) at a build or refresh,
+// and every pair within its contact distance (hence every touching pair) after any sequence of
+// affine shear steps, small moves and box scalings followed by update(). Both the cell path and
+// the small-box path, at strains up to gamma L_y > L_x and negative.
 #include "sim/geometry/neighbor_list.h"
 
 #include <gtest/gtest.h>
@@ -175,7 +175,7 @@ void check_list(const Configuration<D>& c, const NeighborList<D>& list, bool jus
 
   if (just_built) {
     std::set<PairKey<D>> marginal;
-    const auto ref = brute_force<D>(c, kSkin, kMarginTol, &marginal);
+    const auto ref = brute_force<D>(c, list.near_skin(), kMarginTol, &marginal);
     std::set<PairKey<D>> got;
     for (const auto& k : pairs) {
       if (!marginal.count(k)) got.insert(k);
@@ -330,50 +330,62 @@ TEST(NeighborListTiny, PairTouchingThroughTwoImages) {
   }
 }
 
+// With a near skin below the skin, an update that returns true has refreshed the listed pairs
+// from the built ones or rebuilt: either way they are then exactly those within sigma_ij +
+// near_skin (check_list), and the builds are fewer than the refreshes.
 TYPED_TEST(NeighborListTest, StaysCompleteUnderShearMovesAndScaling) {
   constexpr int D = TypeParam::value;
-  for (bool small : {false, true}) {
-    Vec<D> l = small ? Vec<D>::Constant(3.4) : cell_box<D>();
-    const int n = small ? (D == 2 ? 8 : 14) : (D == 2 ? 80 : 64);
-    auto c = random_configuration<D>(n, l, 0.0, 31);
-    NeighborList<D> list(kCutoff, kSkin);
-    list.build(c);
-    std::mt19937_64 rng(5);
-    double strain = 0.0;
-    long long rebuilds = 0;
-    const int n_ops = 160;
-    for (int op = 0; op < n_ops; ++op) {
-      const int kind = op % 4;
-      bool rebuilt = false;
-      if (kind == 0 || kind == 2) {
-        // Affine steps, forward to gamma ~ 3, then back by ~1.2: the offset wraps both ways.
-        const double dg = (op < n_ops * 3 / 4 ? 0.035 : -0.04) * (1.0 + unit_random(rng));
-        strain += dg;
-        c.shear_affine(dg, strain);
-        rebuilt = list.update(c, 0.0);
-      } else if (kind == 1) {
-        double max_step = 0.0;
-        for (auto& x : c.position) {
-          Vec<D> u;
-          for (int a = 0; a < D; ++a) u[a] = 0.04 * (2.0 * unit_random(rng) - 1.0);
-          x += u;
-          max_step = std::max(max_step, u.norm());
+  for (const double near_skin : {kSkin, 0.25 * kSkin}) {
+    for (bool small : {false, true}) {
+      SCOPED_TRACE("near skin " + std::to_string(near_skin));
+      Vec<D> l = small ? Vec<D>::Constant(3.4) : cell_box<D>();
+      const int n = small ? (D == 2 ? 8 : 14) : (D == 2 ? 80 : 64);
+      auto c = random_configuration<D>(n, l, 0.0, 31);
+      NeighborList<D> list(kCutoff, kSkin, near_skin);
+      list.build(c);
+      std::mt19937_64 rng(5);
+      double strain = 0.0;
+      long long rebuilds = 0;
+      const int n_ops = 160;
+      for (int op = 0; op < n_ops; ++op) {
+        const int kind = op % 4;
+        bool rebuilt = false;
+        if (kind == 0 || kind == 2) {
+          // Affine steps, forward to gamma ~ 3, then back by ~1.2: the offset wraps both ways.
+          const double dg = (op < n_ops * 3 / 4 ? 0.035 : -0.04) * (1.0 + unit_random(rng));
+          strain += dg;
+          c.shear_affine(dg, strain);
+          rebuilt = list.update(c, 0.0);
+        } else if (kind == 1) {
+          double max_step = 0.0;
+          for (auto& x : c.position) {
+            Vec<D> u;
+            for (int a = 0; a < D; ++a) u[a] = 0.04 * (2.0 * unit_random(rng) - 1.0);
+            x += u;
+            max_step = std::max(max_step, u.norm());
+          }
+          rebuilt = list.update(c, max_step);
+        } else {
+          const double s = 1.0 + 0.006 * (2.0 * unit_random(rng) - 1.0);
+          c.scale(s);
+          rebuilt = list.update(c, 0.0);
         }
-        rebuilt = list.update(c, max_step);
-      } else {
-        const double s = 1.0 + 0.006 * (2.0 * unit_random(rng) - 1.0);
-        c.scale(s);
-        rebuilt = list.update(c, 0.0);
+        rebuilds += rebuilt;
+        check_list(c, list, rebuilt,
+                   std::string(small ? "small" : "cells") + " op " + std::to_string(op) +
+                       " strain " + std::to_string(strain));
+        if (::testing::Test::HasFailure()) return;
       }
-      rebuilds += rebuilt;
-      check_list(c, list, rebuilt,
-                 std::string(small ? "small" : "cells") + " op " + std::to_string(op) + " strain " +
-                     std::to_string(strain));
-      if (::testing::Test::HasFailure()) return;
+      EXPECT_GT(std::abs(strain) * c.box.length(1), c.box.length(0));  // offset wrapped
+      EXPECT_EQ(rebuilds, list.builds() - 1 + list.refreshes());
+      EXPECT_GT(list.builds(), 2);          // the skin was used up and the list rebuilt
+      EXPECT_LT(list.builds(), n_ops / 2);  // but not at every step
+      if (near_skin < kSkin) {
+        EXPECT_GT(list.refreshes(), list.builds());  // refreshed in between
+      } else {
+        EXPECT_EQ(list.refreshes(), 0);  // one reach: every update that acts builds
+      }
     }
-    EXPECT_GT(std::abs(strain) * c.box.length(1), c.box.length(0));  // offset wrapped
-    EXPECT_GT(rebuilds, 2);          // the skin was used up and the list rebuilt
-    EXPECT_LT(rebuilds, n_ops / 2);  // but not at every step
   }
 }
 
@@ -421,6 +433,32 @@ TYPED_TEST(NeighborListTest, TwoLargestDisplacementsUseUpTheSkin) {
     const double skin_used = both ? 0.5 * kSkin : kSkin;
     EXPECT_GE(first_rebuild, skin_used - kMove - 1e-9);
     EXPECT_LE(first_rebuild, skin_used + kMove + 1e-9);
+  }
+}
+
+// The listed pairs are refreshed from the built ones only while those still hold every pair
+// within sigma_ij + near_skin. The pair of lone_pair() closes head on, each grain by 0.007 per
+// move, so that the refreshes (every 0.0375 of the mean displacement) fall between the
+// multiples of the near skin: refreshed from the built pairs for as long as those held only the
+// pairs in contact (the skin's slack against zero instead of the near skin), the pair would be
+// left out at a refresh 0.05 apart from contact and then touch unlisted.
+TYPED_TEST(NeighborListTest, RefreshesOnlyWhileTheBuiltPairsHoldTheNearOnes) {
+  constexpr int D = TypeParam::value;
+  for (const double gap : {0.002, 0.01, 0.02}) {
+    SCOPED_TRACE("gap " + std::to_string(gap));
+    auto c = lone_pair<D>(gap);
+    NeighborList<D> list(kCutoff, kSkin, 0.25 * kSkin);
+    list.build(c);
+    constexpr double kMove = 0.007;
+    while (c.position[1][0] - c.position[0][0] > 0.9) {
+      c.position[0][0] += kMove;
+      c.position[1][0] -= kMove;
+      check_list(c, list, list.update(c, kMove),
+                 "at " + std::to_string(c.position[1][0] - c.position[0][0]));
+      if (::testing::Test::HasFailure()) return;
+    }
+    EXPECT_GT(list.refreshes(), 0);
+    EXPECT_GT(list.builds(), 1);
   }
 }
 
