@@ -71,7 +71,6 @@ void NeighborList<D>::build(const Configuration<D>& c) {
   built_.length_x = c.box.length(0);
   ++builds_;
   refresh(c);
-  --refreshes_;  // counted as the build's
 }
 
 template <int D>
@@ -95,7 +94,6 @@ void NeighborList<D>::refresh(const Configuration<D>& c) {
   listed_.strain = c.box.strain();
   listed_.length_x = c.box.length(0);
   motion_bound_ = 0.0;
-  ++refreshes_;
 }
 
 template <int D>
@@ -349,9 +347,12 @@ bool NeighborList<D>::update(const Configuration<D>& c, double max_step) {
   motion_bound_ = nonaffine_bound(c, listed_);
   if (motion_bound_ < allowed) return false;
   // The listed pairs could miss one that touches. The built ones serve while every pair they
-  // do not hold is still at least sigma_ij + near_skin apart.
-  if (nonaffine_bound(c, built_) < allowed_bound(c, built_, skin_, near_skin_)) {
+  // do not hold is still at least sigma_ij + near_skin apart (never with one reach, where the
+  // allowance is not positive: no pass over the positions then).
+  const double built_allowed = allowed_bound(c, built_, skin_, near_skin_);
+  if (built_allowed > 0.0 && nonaffine_bound(c, built_) < built_allowed) {
     refresh(c);
+    ++refreshes_;
   } else {
     build(c);
   }

@@ -98,7 +98,7 @@ class NeighborList {
   double near_skin() const { return near_skin_; }
   double radius() const { return cutoff_ + skin_; }  // the largest pair's reach in a build
   long long builds() const { return builds_; }
-  long long refreshes() const { return refreshes_; }  // not counting those of the builds
+  long long refreshes() const { return refreshes_; }  // by update(), not by a build
   bool uses_cells() const { return uses_cells_; }
 
  private:
