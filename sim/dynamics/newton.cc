@@ -475,7 +475,22 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
   if (!std::isfinite(fmax)) return finish(false, "non-finite force");
   if (fmax < force_tol) return finish(true, "force below tolerance");
   if (!(fmax < params.newton_below)) {
-    if (!fire(std::max(force_tol, params.newton_below), "far from equilibrium")) {
+    if (params.lbfgs_fallbacks && params.lbfgs_far &&
+        ws.factor_cost_ratio >= params.cheap_factorisation_ratio) {
+      const double tol = std::max(force_tol, params.fallback_reduction * fmax);
+      const RelaxResult r =
+          lbfgs_relax(system, params.lbfgs, tol, max_iterations - iterations, ws.lbfgs);
+      iterations += r.iterations;
+      fmax = r.max_force;
+      if (r.converged) {
+        add("far from equilibrium: L-BFGS to " + short_number(tol) + " in " +
+            std::to_string(r.iterations) + " iterations");
+      } else {
+        add("far from equilibrium: L-BFGS stopped after " + std::to_string(r.iterations) +
+            " iterations: " + r.reason);
+        if (!fire(tol, "then FIRE")) return finish(false, "not converged");
+      }
+    } else if (!fire(std::max(force_tol, params.newton_below), "far from equilibrium")) {
       return finish(false, "not converged");
     }
     if (fmax < force_tol) return finish(true, "converged");

@@ -36,7 +36,9 @@
 // Fallback to L-BFGS or FIRE (lbfgs_relax, fire_relax from the current state) when Newton does
 // not apply:
 // - the largest force is at least newton_below (far from equilibrium: preparation from a random
-//   placement, or the start of a large step); FIRE runs until it is below, then Newton;
+//   placement, or the start of a large step, or of one begun inside a rearrangement); FIRE runs
+//   until it is below (L-BFGS reduces it by fallback_reduction where factorisations are
+//   expensive: lbfgs_far), then Newton;
 // - H + lambda I is not positive definite (an unstable contact network: a plastic event, or a
 //   state far from a minimum) even with a Levenberg-Marquardt shift up to damping_max, or after
 //   max_damped_steps shifted steps (none by default), or PCG meets negative curvature; the
@@ -100,6 +102,19 @@ struct NewtonParams {
   // packings of 2D N = 1024 and three of 3D N = 512) 0.61x the force evaluations of FIRE
   // fallbacks and 0.88x the CPU time (per packing 0.79-1.02x; docs/benchmarks.md).
   bool lbfgs_fallbacks = true;
+  // Far from equilibrium (the largest force at least newton_below), where the kept factorisation
+  // is expensive (not cheap in the sense of fallback_reduction_cheap), L-BFGS rather than FIRE
+  // reduces the largest force by fallback_reduction before Newton starts, as after a failed
+  // phase (FIRE from where it stops if it fails). Elsewhere, or where false or without
+  // lbfgs_fallbacks, FIRE runs to newton_below. In a shear run such starts are mostly a strain
+  // step begun inside a rearrangement (the predictor replaying the last step's): from
+  // newton_below Newton's first step there mostly met the instability, at the cost of a
+  // factorisation, and fell back anyway.
+  // NOTE: 50 strain steps of twelve 3D N = 512 packings at p~ = 1e-3 (the matched tolerance of
+  // the LAMMPS comparison): 485 factorisations against 702, 276.6k force evaluations against
+  // 272.4k, CPU time 0.89x summed. In 2D, where a factorisation costs a few dozen evaluations,
+  // the same change was neutral (docs/benchmarks.md), so it applies where factorisations cost.
+  bool lbfgs_far = true;
   LbfgsParams lbfgs;
   // With a factorisation of an earlier H (an earlier step, or an earlier strain step), the step
   // solves the current (H + lambda I) dx = F - <F> by conjugate gradients preconditioned with

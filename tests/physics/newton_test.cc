@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstring>
 #include <iterator>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -383,6 +384,50 @@ TYPED_TEST(Newton, FallsBackToFireFarFromEquilibrium) {
   EXPECT_LT(r2.max_force, kTightForceTol);
   this->RecordProperty("reason_far", r.reason);
   this->RecordProperty("reason_direct", r2.reason);
+}
+
+// Far from equilibrium where factorisations are expensive, L-BFGS (not FIRE) takes the largest
+// force down before Newton: from the same perturbed packing both paths reach the minimum FIRE
+// alone finds, and the hand-over follows the factorisation's cost as documented.
+TYPED_TEST(Newton, CrossesFarFromEquilibriumByLbfgsWhereFactorisationsCost) {
+  constexpr int D = TypeParam::value;
+  const Configuration<D> packing = jammed<D>(9);
+  // As in FindsTheMinimumFireFinds: 1e-3 D_s per coordinate stays in the packing's basin, and
+  // gives forces of ~1e-3 K D_s, above the newton_below of 1e-4 below, so the far path runs.
+  Configuration<D> start = packing;
+  std::mt19937_64 rng(3);
+  for (auto& x : start.position) {
+    for (int a = 0; a < D; ++a) x[a] += 1e-3 * (2.0 * unit_random(rng) - 1.0);
+  }
+  NewtonParams expensive;
+  expensive.newton_below = 1e-4;
+  expensive.cheap_factorisation_ratio = 0.0;  // every factorisation counts as expensive
+  NewtonParams cheap = expensive;
+  cheap.cheap_factorisation_ratio = std::numeric_limits<double>::infinity();
+  NewtonParams off = expensive;
+  off.lbfgs_far = false;
+
+  System<D> by_fire = system_of(start);
+  ASSERT_TRUE(fire_relax(by_fire, FireParams{}, kTightForceTol, 1000000).converged);
+  System<D> by_lbfgs = system_of(start);
+  System<D> by_cheap = system_of(start);
+  System<D> by_off = system_of(start);
+  ASSERT_GT(by_lbfgs.evaluate_forces(), expensive.newton_below) << "the far path would not run";
+  const RelaxResult rl = newton_relax(by_lbfgs, expensive, kTightForceTol, 1000000);
+  const RelaxResult rc = newton_relax(by_cheap, cheap, kTightForceTol, 1000000);
+  const RelaxResult ro = newton_relax(by_off, off, kTightForceTol, 1000000);
+  for (const RelaxResult* r : {&rl, &rc, &ro}) {
+    ASSERT_TRUE(r->converged) << r->reason;
+    EXPECT_LT(r->max_force, kTightForceTol);
+  }
+  EXPECT_EQ(rl.reason.rfind("far from equilibrium: L-BFGS to ", 0), 0u) << rl.reason;
+  EXPECT_EQ(rc.reason.rfind("far from equilibrium: FIRE to ", 0), 0u) << rc.reason;
+  EXPECT_EQ(ro.reason.rfind("far from equilibrium: FIRE to ", 0), 0u) << ro.reason;
+  EXPECT_NE(rl.reason.find("newton converged"), std::string::npos) << rl.reason;
+  EXPECT_LT(largest_difference(by_fire, by_lbfgs), kSamePositionTol);
+  EXPECT_LT(largest_difference(by_fire, by_cheap), kSamePositionTol);
+  this->RecordProperty("reason_lbfgs", rl.reason);
+  this->RecordProperty("reason_fire", rc.reason);
 }
 
 // ---------------------------------------------------------------------------------------------
