@@ -227,7 +227,8 @@ struct Phase {
 // largest force; on return they describe the final state.
 template <int D>
 Phase newton_phase(System<D>& system, const NewtonParams& params, double force_tol,
-                   long long budget, NewtonWorkspace<D>& ws, double& energy, double& fmax) {
+                   long long budget, NewtonWorkspace<D>& ws, double& energy, double& fmax,
+                   bool first_phase) {
   Phase phase;
   auto& x = system.config.position;
   const std::size_t n = x.size();
@@ -278,6 +279,7 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
     } else if (by_pcg) {
       assemble();
       if (ws.factor_cost_ratio >= params.correction_cost_ratio) {
+        const int kept_columns = ws.correction.size();
         const Correction c = update_correction(ws, params.max_corrections);
         if (c == Correction::kNotPositiveDefinite && damping == 0.0 &&
             params.max_damped_steps == 0) {
@@ -289,6 +291,17 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
                       "corrected factorisation not positive definite at "
                       "newton step " +
                           std::to_string(phase.steps));
+        }
+        if (c == Correction::kTooMany && params.burst_fallback && first_phase && phase.steps == 1 &&
+            2 * kept_columns < params.max_corrections && damping == 0.0 &&
+            params.max_damped_steps == 0) {
+          // A burst of contacts made and broken since the last relaxation ended: a
+          // rearrangement under way, where H is mostly not positive definite (see
+          // burst_fallback). The fallback takes over without the factorisation.
+          ws.factored = false;
+          return stop(PhaseEnd::kFallback,
+                      "a burst of contact changes at newton step 1 (over " +
+                          std::to_string(params.max_corrections - kept_columns) + ")");
         }
         by_pcg = c == Correction::kReady;
       }
@@ -498,8 +511,8 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
   }
 
   for (int attempt = 0; attempt <= params.max_fallbacks; ++attempt) {
-    const Phase phase =
-        newton_phase(system, params, force_tol, max_iterations - iterations, ws, energy, fmax);
+    const Phase phase = newton_phase(system, params, force_tol, max_iterations - iterations, ws,
+                                     energy, fmax, attempt == 0);
     iterations += phase.steps;
     if (phase.end == PhaseEnd::kConverged) {
       return finish(true, "newton converged in " + std::to_string(phase.steps) + " steps");

@@ -29,8 +29,9 @@
 // restored: without it, a broken contact that leaves a rattler would leave a negative stress
 // term in the corrected matrix). Each block enters as its eigen-components above a quarter of
 // its largest (for a single contact the normal stiffness; the much smaller stress term is left
-// to PCG). Each new column costs one solve; beyond max_corrections columns H is refactorised. If
-// the corrected matrix is not positive definite, H most likely is not either (an instability):
+// to PCG). Each new column costs one solve; beyond max_corrections columns H is refactorised (or,
+// after a burst of changes at a relaxation's first step, the fallback takes over: burst_fallback).
+// If the corrected matrix is not positive definite, H most likely is not either (an instability):
 // the fallback (below) takes over without the factorisation that would confirm it.
 //
 // Fallback to L-BFGS or FIRE (lbfgs_relax, fire_relax from the current state) when Newton does
@@ -153,6 +154,18 @@ struct NewtonParams {
   // 1e-3 (medians of 5 and 3 whole runs).
   int max_corrections = 32;
   double correction_cost_ratio = 40.0;
+  // At the first step of a relaxation (not after a fallback), where the correction is used: if
+  // the contacts made and broken since the kept factorisation need more columns than
+  // max_corrections although those it had already taken were under half of them (a burst
+  // since the last relaxation ended, not a slow accumulation), the fallback takes over at once
+  // instead of a refactorisation.
+  // NOTE: traced in 50 strain steps of three 3D N = 512 packings at p~ = 1e-3 (matched
+  // tolerance): of the factorisations after such a burst, 31 were not positive definite and 4
+  // were (with 16 or more columns kept before, 1 and 1); at p~ = 0.05 (300 steps, two
+  // packings) one burst, positive definite, and the slow accumulations (31 columns kept) always
+  // were. Over twelve packings at 1e-3, 0.85x the factorisations and 0.98x the time
+  // (docs/benchmarks.md).
+  bool burst_fallback = true;
   int max_backtracks = 12;  // halvings of the step in the line search
   int max_stalls = 3;
   // Levenberg-Marquardt: where H + lambda I is not positive definite (away from a minimum, or in

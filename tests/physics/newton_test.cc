@@ -317,6 +317,7 @@ TYPED_TEST(Newton, TooManyContactChangesCostNoColumn) {
   NewtonParams params;
   params.max_corrections = 1;
   params.correction_cost_ratio = 0.0;  // a factorisation at N = 64 is cheap: force the correction
+  params.burst_fallback = false;       // the refactorisation path (the other: the test below)
   NewtonWorkspace<D> ws;
   System<D> first = system_of(packing);
   first.config.shear_affine(1e-4, 1e-4);  // away from FIRE's minimum, so that H is factorised
@@ -428,6 +429,54 @@ TYPED_TEST(Newton, CrossesFarFromEquilibriumByLbfgsWhereFactorisationsCost) {
   EXPECT_LT(largest_difference(by_fire, by_cheap), kSamePositionTol);
   this->RecordProperty("reason_lbfgs", rl.reason);
   this->RecordProperty("reason_fire", rc.reason);
+}
+
+// A burst of contact changes since the kept factorisation, at a relaxation's first step: the
+// fallback takes over without a factorisation, and the relaxation reaches the minimum the
+// refactorising path reaches.
+TYPED_TEST(Newton, BurstOfContactChangesFallsBackWithoutAFactorisation) {
+  constexpr int D = TypeParam::value;
+  // As in CorrectedFactorisationServesAcrossContactChanges: minima to kTightForceTol agree to
+  // ~ f_tol / lambda_min here.
+  constexpr double kSameMinimumTol = 1e-5;
+  NewtonParams params;
+  params.correction_cost_ratio = 0.0;  // the correction at N = 32 too
+  params.max_corrections = 2;          // a few contacts changed make a burst here
+  NewtonParams without = params;
+  without.burst_fallback = false;
+  const Configuration<D> packing = jammed<D>(9);
+  NewtonWorkspace<D> ws_burst;
+  NewtonWorkspace<D> ws_without;
+  System<D> a = system_of(packing);
+  System<D> b = system_of(packing);
+  // A first strain step leaves both workspaces with a factorisation and an empty correction.
+  for (System<D>* s : {&a, &b}) {
+    s->config.shear_affine(1e-4, 1e-4);
+    s->note_moved(1e-4 * s->config.box.lengths()[1]);
+  }
+  ASSERT_TRUE(newton_relax(a, params, kTightForceTol, 1000000, &ws_burst).converged);
+  ASSERT_TRUE(newton_relax(b, without, kTightForceTol, 1000000, &ws_without).converged);
+  ASSERT_EQ(ws_burst.correction.size(), 0);
+  // A large strain step makes and breaks contacts at once.
+  constexpr double kLargeStep = 5e-2;
+  for (System<D>* s : {&a, &b}) {
+    s->config.shear_affine(kLargeStep, 1e-4 + kLargeStep);
+    s->note_moved(kLargeStep * s->config.box.lengths()[1]);
+  }
+  const long long factorizations = ws_burst.factorizations;
+  const RelaxResult ra = newton_relax(a, params, kTightForceTol, 1000000, &ws_burst);
+  const RelaxResult rb = newton_relax(b, without, kTightForceTol, 1000000, &ws_without);
+  ASSERT_TRUE(ra.converged) << ra.reason;
+  ASSERT_TRUE(rb.converged) << rb.reason;
+  ASSERT_EQ(ra.reason.rfind("fell back to L-BFGS (a burst of contact changes at newton step 1", 0),
+            0u)
+      << "no burst: the test tests nothing (" << ra.reason << ")";
+  EXPECT_EQ(rb.reason.find("burst"), std::string::npos) << rb.reason;
+  EXPECT_GT(ws_burst.factorizations, factorizations);  // Newton resumed after the fallback
+  EXPECT_LT(ra.max_force, kTightForceTol);
+  EXPECT_LT(largest_difference(a, b), kSameMinimumTol);
+  this->RecordProperty("reason_burst", ra.reason);
+  this->RecordProperty("reason_without", rb.reason);
 }
 
 // ---------------------------------------------------------------------------------------------
