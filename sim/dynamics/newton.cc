@@ -300,8 +300,9 @@ Phase newton_phase(System<D>& system, const NewtonParams& params, double force_t
           // burst_fallback). The fallback takes over without the factorisation.
           ws.factored = false;
           return stop(PhaseEnd::kFallback,
-                      "a burst of contact changes at newton step 1 (over " +
-                          std::to_string(params.max_corrections - kept_columns) + ")");
+                      "a burst of contact changes at newton step 1 (more than " +
+                          std::to_string(params.max_corrections - kept_columns) +
+                          " correction columns)");
         }
         by_pcg = c == Correction::kReady;
       }
@@ -487,7 +488,11 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
   measure();
   if (!std::isfinite(fmax)) return finish(false, "non-finite force");
   if (fmax < force_tol) return finish(true, "force below tolerance");
+  // Newton's first phase starts the relaxation (see burst_fallback) unless L-BFGS or FIRE ran
+  // first.
+  bool newton_first = true;
   if (!(fmax < params.newton_below)) {
+    newton_first = false;
     if (params.lbfgs_fallbacks && params.lbfgs_far &&
         ws.factor_cost_ratio >= params.cheap_factorisation_ratio) {
       const double tol = std::max(force_tol, params.fallback_reduction * fmax);
@@ -512,7 +517,7 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
 
   for (int attempt = 0; attempt <= params.max_fallbacks; ++attempt) {
     const Phase phase = newton_phase(system, params, force_tol, max_iterations - iterations, ws,
-                                     energy, fmax, attempt == 0);
+                                     energy, fmax, newton_first && attempt == 0);
     iterations += phase.steps;
     if (phase.end == PhaseEnd::kConverged) {
       return finish(true, "newton converged in " + std::to_string(phase.steps) + " steps");

@@ -154,7 +154,8 @@ struct NewtonParams {
   // 1e-3 (medians of 5 and 3 whole runs).
   int max_corrections = 32;
   double correction_cost_ratio = 40.0;
-  // At the first step of a relaxation (not after a fallback), where the correction is used: if
+  // At the first step of a relaxation that starts with Newton (not after a fallback, nor after
+  // the relaxation far from equilibrium), where the correction is used: if
   // the contacts made and broken since the kept factorisation need more columns than
   // max_corrections although those it had already taken were under half of them (a burst
   // since the last relaxation ended, not a slow accumulation), the fallback takes over at once
