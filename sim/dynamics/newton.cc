@@ -209,9 +209,14 @@ std::string short_number(double v) {
 // a factorisation is cheap. Before the first factorisation its cost is unknown (0) and taken as
 // cheap: where it is not, that costs one early hand-back.
 template <int D>
+bool cheap_factorisation(const NewtonParams& params, const NewtonWorkspace<D>& ws) {
+  return ws.factor_cost_ratio < params.cheap_factorisation_ratio;
+}
+
+template <int D>
 double fallback_reduction(const NewtonParams& params, const NewtonWorkspace<D>& ws) {
-  return ws.factor_cost_ratio < params.cheap_factorisation_ratio ? params.fallback_reduction_cheap
-                                                                 : params.fallback_reduction;
+  return cheap_factorisation(params, ws) ? params.fallback_reduction_cheap
+                                         : params.fallback_reduction;
 }
 
 enum class PhaseEnd { kConverged, kFallback, kIterationLimit };
@@ -480,6 +485,21 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
         std::to_string(r.iterations) + " iterations");
     return true;
   };
+  // L-BFGS from the current state to `tol`, FIRE from where it stops if it fails; false if
+  // that failed too. The story reads "<label> to ..." or "<label> stopped after ...".
+  auto lbfgs = [&](double tol, const std::string& label) {
+    const RelaxResult r =
+        lbfgs_relax(system, params.lbfgs, tol, max_iterations - iterations, ws.lbfgs);
+    iterations += r.iterations;
+    fmax = r.max_force;
+    if (r.converged) {
+      add(label + " to " + short_number(tol) + " in " + std::to_string(r.iterations) +
+          " iterations");
+      return true;
+    }
+    add(label + " stopped after " + std::to_string(r.iterations) + " iterations: " + r.reason);
+    return fire(tol, "then FIRE");
+  };
   auto measure = [&]() {
     energy = system.evaluate_energy();
     fmax = system.max_force();
@@ -493,22 +513,11 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
   bool newton_first = true;
   if (!(fmax < params.newton_below)) {
     newton_first = false;
-    if (params.lbfgs_fallbacks && params.lbfgs_far &&
-        ws.factor_cost_ratio >= params.cheap_factorisation_ratio) {
-      const double tol = std::max(force_tol, params.fallback_reduction * fmax);
-      const RelaxResult r =
-          lbfgs_relax(system, params.lbfgs, tol, max_iterations - iterations, ws.lbfgs);
-      iterations += r.iterations;
-      fmax = r.max_force;
-      if (r.converged) {
-        add("far from equilibrium: L-BFGS to " + short_number(tol) + " in " +
-            std::to_string(r.iterations) + " iterations");
-      } else {
-        add("far from equilibrium: L-BFGS stopped after " + std::to_string(r.iterations) +
-            " iterations: " + r.reason);
-        if (!fire(tol, "then FIRE")) return finish(false, "not converged");
-      }
-    } else if (!fire(std::max(force_tol, params.newton_below), "far from equilibrium")) {
+    const bool by_lbfgs =
+        params.lbfgs_fallbacks && params.lbfgs_far && !cheap_factorisation(params, ws);
+    if (by_lbfgs ? !lbfgs(std::max(force_tol, params.fallback_reduction * fmax),
+                          "far from equilibrium: L-BFGS")
+                 : !fire(std::max(force_tol, params.newton_below), "far from equilibrium")) {
       return finish(false, "not converged");
     }
     if (fmax < force_tol) return finish(true, "converged");
@@ -528,18 +537,9 @@ RelaxResult newton_relax(System<D>& system, const NewtonParams& params, double f
                            ? std::max(force_tol, fallback_reduction(params, ws) * fmax)
                            : force_tol;
     if (params.lbfgs_fallbacks && attempt < params.max_fallbacks) {
-      const RelaxResult r =
-          lbfgs_relax(system, params.lbfgs, tol, max_iterations - iterations, ws.lbfgs);
-      iterations += r.iterations;
-      fmax = r.max_force;
       ++ws.lbfgs_relaxations;
-      const std::string label = "fell back to L-BFGS (" + phase.why + ")";
-      if (r.converged) {
-        add(label + ": to " + short_number(tol) + " in " + std::to_string(r.iterations) +
-            " iterations");
-      } else {
-        add(label + ": stopped after " + std::to_string(r.iterations) + " iterations: " + r.reason);
-        if (!fire(tol, "then FIRE")) return finish(false, "not converged");
+      if (!lbfgs(tol, "fell back to L-BFGS (" + phase.why + "):")) {
+        return finish(false, "not converged");
       }
     } else if (!fire(tol, ("fell back to FIRE (" + phase.why + ")").c_str())) {
       return finish(false, "not converged");

@@ -41,12 +41,7 @@ using testing::system_of;
 // A jammed packing with every coordinate moved by up to 1e-3 D_s: the basin of the packing.
 template <int D>
 Configuration<D> perturbed(std::uint64_t seed) {
-  Configuration<D> start = testing::jammed<D>(kN, kPTilde, seed);
-  std::mt19937_64 rng(seed + 1);
-  for (auto& x : start.position) {
-    for (int a = 0; a < D; ++a) x[a] += 1e-3 * (2.0 * unit_random(rng) - 1.0);
-  }
-  return start;
+  return testing::perturbed(testing::jammed<D>(kN, kPTilde, seed), 1e-3, seed + 1);
 }
 
 template <int D>

@@ -128,11 +128,7 @@ TYPED_TEST(Newton, FindsTheMinimumFireFinds) {
   const Configuration<D> packing = jammed<D>(9);
   // A perturbation of 1e-3 D_s per coordinate (a few percent of the typical overlap) keeps the
   // state where H is positive definite, so that Newton runs alone.
-  Configuration<D> start = packing;
-  std::mt19937_64 rng(1);
-  for (auto& x : start.position) {
-    for (int a = 0; a < D; ++a) x[a] += 1e-3 * (2.0 * unit_random(rng) - 1.0);
-  }
+  const Configuration<D> start = testing::perturbed(packing, 1e-3, 1);
   System<D> by_fire = system_of(start);
   System<D> by_newton = system_of(start);
   const RelaxResult rf = fire_relax(by_fire, FireParams{}, kTightForceTol, 1000000);
@@ -395,11 +391,7 @@ TYPED_TEST(Newton, CrossesFarFromEquilibriumByLbfgsWhereFactorisationsCost) {
   const Configuration<D> packing = jammed<D>(9);
   // As in FindsTheMinimumFireFinds: 1e-3 D_s per coordinate stays in the packing's basin, and
   // gives forces of ~1e-3 K D_s, above the newton_below of 1e-4 below, so the far path runs.
-  Configuration<D> start = packing;
-  std::mt19937_64 rng(3);
-  for (auto& x : start.position) {
-    for (int a = 0; a < D; ++a) x[a] += 1e-3 * (2.0 * unit_random(rng) - 1.0);
-  }
+  const Configuration<D> start = testing::perturbed(packing, 1e-3, 3);
   NewtonParams expensive;
   expensive.newton_below = 1e-4;
   expensive.cheap_factorisation_ratio = 0.0;  // every factorisation counts as expensive

@@ -165,11 +165,7 @@ TYPED_TEST(Relaxation, DampedVerletAndFireFindTheSameMinimum) {
   const Configuration<D> packing = jammed<D>(9);
   // A mild perturbation (0.01 D_s per coordinate, a fifth of the typical overlap) keeps the
   // state in the basin of the packing.
-  Configuration<D> start = packing;
-  std::mt19937_64 rng(1);
-  for (auto& x : start.position) {
-    for (int a = 0; a < D; ++a) x[a] += 0.01 * (2.0 * unit_random(rng) - 1.0);
-  }
+  const Configuration<D> start = testing::perturbed(packing, 0.01, 1);
   const double p = kStiffness * kPTilde;
   RelaxSettings fire_settings = tight_settings(RelaxMethod::kFire);
   RelaxSettings dv_settings = tight_settings(RelaxMethod::kDampedVerlet);

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <random>
 
 #include "sim/dynamics/pressure_control.h"
 #include "sim/dynamics/system.h"
@@ -34,6 +35,17 @@ Configuration<D> jammed(int n, double p_tilde, std::uint64_t seed) {
   const auto r = relax_at_pressure<D>(s, kTestStiffness * p_tilde, settings, nullptr);
   EXPECT_TRUE(r.converged) << r.reason;
   return s.config;
+}
+
+// c with every coordinate of every position moved by amplitude * u, u uniform in [-1, 1)
+// (mt19937_64 from `seed`, drawn position by position, coordinate by coordinate).
+template <int D>
+Configuration<D> perturbed(Configuration<D> c, double amplitude, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  for (auto& x : c.position) {
+    for (int a = 0; a < D; ++a) x[a] += amplitude * (2.0 * unit_random(rng) - 1.0);
+  }
+  return c;
 }
 
 }  // namespace sim::testing
