@@ -27,9 +27,12 @@ constexpr double kRoundoff = 1e-12;
 }  // namespace
 
 bool LowRankUpdate::refresh() {
-  ready_ = true;
+  ready_ = false;
   const int k = size();
-  if (k == 0) return true;
+  if (k == 0) {
+    ready_ = true;
+    return true;
+  }
   Eigen::MatrixXd c(k, k);
   for (int a = 0; a < k; ++a) {
     for (int b = 0; b < k; ++b) c(a, b) = sparse_dot(columns_[a].entry, columns_[b].z);
@@ -63,6 +66,7 @@ bool LowRankUpdate::refresh() {
   if (negative != negative_signs) return false;
   vectors_ = eigen.eigenvectors();
   inverse_values_ = lambda.cwiseInverse();
+  ready_ = true;
   return true;
 }
 

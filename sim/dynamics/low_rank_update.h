@@ -37,6 +37,8 @@ class LowRankUpdate {
   bool empty() const { return columns_.empty(); }
   int size() const { return static_cast<int>(columns_.size()); }
   const std::vector<Column>& columns() const { return columns_; }
+  // Whether correct() may be called: the last refresh() succeeded and no column changed since.
+  bool ready() const { return ready_; }
 
   // Appends a column (refresh() before the next correct()).
   void add(Column c) {
@@ -55,7 +57,8 @@ class LowRankUpdate {
   // Forms and decomposes C. M being positive definite, M + W S W^T is positive definite exactly
   // when C has as many negative eigenvalues as S (Sylvester's law of inertia, through the Schur
   // complements of [M W; W^T -S]). False if it is not, or if C is singular to working precision:
-  // the caller should refactorise instead.
+  // the caller should refactorise instead (correct() may not be called until a refresh succeeds:
+  // ready()).
   // NOTE: C is scaled symmetrically to a unit diagonal first. A pair made with a rattler (a
   // particle that only the tiny shift held) has w^T M^-1 w ~ 1 / shift ~ 1e10, while a pair
   // broken that leaves a particle so held has C_kk ~ -shift: both are exact, and meaningful,

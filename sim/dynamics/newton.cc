@@ -146,8 +146,9 @@ Correction update_correction(NewtonWorkspace<D>& ws, int max_columns) {
     ++ws.correction_columns;
     modified = true;
   }
-  return !modified || ws.correction.refresh() ? Correction::kReady
-                                              : Correction::kNotPositiveDefinite;
+  return (!modified && ws.correction.ready()) || ws.correction.refresh()
+             ? Correction::kReady
+             : Correction::kNotPositiveDefinite;
 }
 
 // max_i |r_i| over the particles' D-vectors of r.

@@ -122,11 +122,23 @@ TEST(LowRankUpdate, RefusesACorrectionThatIsNotPositiveDefinite) {
   LowRankUpdate u;
   // Subtracting 4 M_55 along e_5 leaves a negative eigenvalue.
   u.add(m.column(1, -1.0, {{5, 2.0 * std::sqrt(m.dense(5, 5))}}));
+  EXPECT_TRUE(u.refresh() == false && !u.ready());
+  // A refused correction stays unusable until a refresh succeeds, whatever came before: the
+  // factors of an earlier accepted correction (here of a different size) must not be applied.
+  u.clear();
+  u.add(m.column(1, 1.0, {{3, 1.0}}));
+  u.add(m.column(2, 1.0, {{9, 1.0}}));
+  ASSERT_TRUE(u.refresh() && u.ready());
+  u.add(m.column(3, -1.0, {{5, 2.0 * std::sqrt(m.dense(5, 5))}}));
   EXPECT_FALSE(u.refresh());
+  EXPECT_FALSE(u.ready());
   // The same column added is fine.
   u.clear();
+  EXPECT_TRUE(u.ready());
   u.add(m.column(1, 1.0, {{5, 2.0 * std::sqrt(m.dense(5, 5))}}));
+  EXPECT_FALSE(u.ready());
   EXPECT_TRUE(u.refresh());
+  EXPECT_TRUE(u.ready());
 }
 
 TEST(LowRankUpdate, RefusesASingularCorrection) {
