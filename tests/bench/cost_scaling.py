@@ -160,10 +160,10 @@ def write_report(path, n_scan, p_scan, fits, meta, steps, repeats):
            f"2D box falls as 1/L ~ N^-1/2. " if method == "fire" else
            f"The evaluations per step grow as N^{f['a_evals']:.2f}: larger systems meet more "
            f"instabilities per strain step (local rearrangements, most too small to make mu "
-           f"fall), which Newton hands to FIRE. ")
+           f"fall), which Newton hands to L-BFGS (FIRE where L-BFGS stops). ")
           if f["a_evals"] > 0.05 else "The evaluations per step barely change with N. ") +
       ("For Newton the cost per evaluation includes the linear algebra (factorisations and "
-       "PCG iterations), and is lower where FIRE's evaluations through instabilities make up "
+       "PCG iterations), and is lower where L-BFGS's evaluations through instabilities make up "
        "more of the total. " if method == "newton" else "") +
       "The largest N have one packing each, so their points carry the most noise. " +
       ("Against p~ the evaluations per step grow as p~ falls: the softest modes of a jammed "
