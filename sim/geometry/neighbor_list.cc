@@ -64,14 +64,6 @@ void NeighborList<D>::build(const Configuration<D>& c) {
     build_all_pairs(c);
   }
   sort_pairs(c.size());
-  images_.clear();
-  for (const auto& p : built_boundary_) images_.push_back(p.image);
-  std::sort(images_.begin(), images_.end());
-  images_.erase(std::unique(images_.begin(), images_.end()), images_.end());
-  for (auto& p : built_boundary_) {
-    p.slot = static_cast<std::uint32_t>(std::lower_bound(images_.begin(), images_.end(), p.image) -
-                                        images_.begin());
-  }
   smallest_ =
       c.diameter.empty() ? cutoff_ : *std::min_element(c.diameter.begin(), c.diameter.end());
   built_.position = c.position;

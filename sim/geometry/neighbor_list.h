@@ -67,7 +67,6 @@ class NeighborList {
     std::uint32_t i;
     std::uint32_t j;
     std::array<int, D> image;
-    std::uint32_t slot = 0;  // images()[slot] == image
   };
 
   // cutoff: the largest contact distance (the large-large one, the largest diameter of the
@@ -93,9 +92,6 @@ class NeighborList {
 
   const std::vector<std::pair<std::uint32_t, std::uint32_t>>& interior() const { return interior_; }
   const std::vector<ImagePair>& boundary() const { return boundary_; }
-  // The distinct images of the built boundary pairs, sorted (at most 3^D - 1 with cells): the
-  // force loop computes each one's shift once per pass instead of once per pair.
-  const std::vector<std::array<int, D>>& images() const { return images_; }
 
   double cutoff() const { return cutoff_; }
   double skin() const { return skin_; }
@@ -138,7 +134,6 @@ class NeighborList {
   std::vector<ImagePair> built_boundary_;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> interior_;
   std::vector<ImagePair> boundary_;
-  std::vector<std::array<int, D>> images_;
 
   Reference built_;
   Reference listed_;

@@ -5,9 +5,6 @@
 // for_each_touching_pair; the loop itself has no physics.
 #pragma once
 
-#include <array>
-#include <cstddef>
-
 #include "sim/geometry/configuration.h"
 #include "sim/geometry/neighbor_list.h"
 
@@ -25,18 +22,8 @@ inline void for_each_touching_pair(const Configuration<D>& c, const NeighborList
     const double sigma = 0.5 * (diameter[i] + diameter[j]);
     if (r2 < sigma * sigma) visit(i, j, d, r2, sigma);
   }
-  // Each image's shift computed once (the bits image_shift gives every pair of that image):
-  // in 3D N = 512 a fifth of the listed pairs cross a face, and the shift's integer
-  // conversions and products were a third of such a pair's time.
-  constexpr std::size_t kTable = 32;
-  const auto& images = list.images();
-  std::array<Vec<D>, kTable> table;
-  const bool tabled = images.size() <= kTable;
-  if (tabled) {
-    for (std::size_t k = 0; k < images.size(); ++k) table[k] = c.box.image_shift(images[k]);
-  }
   for (const auto& p : list.boundary()) {
-    const Vec<D> d = x[p.i] - x[p.j] - (tabled ? table[p.slot] : c.box.image_shift(p.image));
+    const Vec<D> d = x[p.i] - x[p.j] - c.box.image_shift(p.image);
     const double r2 = d.squaredNorm();
     const double sigma = 0.5 * (diameter[p.i] + diameter[p.j]);
     if (r2 < sigma * sigma) visit(p.i, p.j, d, r2, sigma);

@@ -275,62 +275,6 @@ TYPED_TEST(ForceInvariants, OffsetRepresentationDoesNotMatter) {
   }
 }
 
-TYPED_TEST(ForceInvariants, ImageShiftsOncePerImageGiveTheBitsOfOnePerPair) {
-  constexpr int D = TypeParam::value;
-  // for_each_touching_pair computes each image's shift once per pass (a table of at most 32,
-  // by the list's image slots) instead of box.image_shift for every boundary pair: the same
-  // separations bit for bit, in the same order. Two cases: the overlapping packing (images
-  // from the table) and four particles in a box smaller than the list radius, where pairs reach
-  // many images (a list radius of 7.4 D_s in 2D and 4.4 in 3D, several box lengths: more images
-  // than the table holds, the
-  // per-pair path). Both sheared, so the images' x shifts carry the Lees-Edwards offset.
-  struct Case {
-    Configuration<D> c;
-    double skin;
-    bool tabled;
-  };
-  Configuration<D> tiny = random_placement<D>(4, 1.4, D == 2 ? 0.86 : 0.66, 5);
-  tiny.shear_affine(0.37, 0.37);
-  const std::array<Case, 2> cases = {Case{overlapping_configuration<D>(0.37, 7), kSkin, true},
-                                     Case{tiny, D == 2 ? 6.0 : 3.0, false}};
-  for (const Case& k : cases) {
-    const Configuration<D>& c = k.c;
-    NeighborList<D> list(1.4, k.skin);
-    list.build(c);
-    SCOPED_TRACE(std::to_string(list.images().size()) + " images");
-    EXPECT_EQ(list.images().size() <= 32, k.tabled);
-    struct Seen {
-      std::uint32_t i;
-      std::uint32_t j;
-      Vec<D> d;
-    };
-    std::vector<Seen> seen;
-    for_each_touching_pair(c, list,
-                           [&](std::uint32_t i, std::uint32_t j, const Vec<D>& d, double, double) {
-                             seen.push_back({i, j, d});
-                           });
-    std::vector<Seen> expected;
-    auto expect = [&](std::uint32_t i, std::uint32_t j, const Vec<D>& d) {
-      const double sigma = 0.5 * (c.diameter[i] + c.diameter[j]);
-      if (d.squaredNorm() < sigma * sigma) expected.push_back({i, j, d});
-    };
-    for (const auto& [i, j] : list.interior()) expect(i, j, c.position[i] - c.position[j]);
-    std::size_t crossing = 0;
-    for (const auto& p : list.boundary()) {
-      expect(p.i, p.j, c.position[p.i] - c.position[p.j] - c.box.image_shift(p.image));
-      crossing += p.image[0] != 0 || p.image[1] != 0;
-    }
-    ASSERT_GT(crossing, 0u);
-    ASSERT_EQ(seen.size(), expected.size());
-    ASSERT_GT(seen.size(), list.interior().size() / 2);
-    for (std::size_t n = 0; n < seen.size(); ++n) {
-      EXPECT_EQ(seen[n].i, expected[n].i);
-      EXPECT_EQ(seen[n].j, expected[n].j);
-      for (int a = 0; a < D; ++a) EXPECT_EQ(seen[n].d[a], expected[n].d[a]) << "pair " << n;
-    }
-  }
-}
-
 TYPED_TEST(ForceInvariants, PairsByTwosGiveTheBitsOfOnePairAtATime) {
   constexpr int D = TypeParam::value;
   // compute_forces evaluates the touching pairs two at a time (HarmonicContact's two-pair form,

@@ -122,7 +122,8 @@ TEST(LowRankUpdate, RefusesACorrectionThatIsNotPositiveDefinite) {
   LowRankUpdate u;
   // Subtracting 4 M_55 along e_5 leaves a negative eigenvalue.
   u.add(m.column(1, -1.0, {{5, 2.0 * std::sqrt(m.dense(5, 5))}}));
-  EXPECT_TRUE(u.refresh() == false && !u.ready());
+  EXPECT_FALSE(u.refresh());
+  EXPECT_FALSE(u.ready());
   // A refused correction stays unusable until a refresh succeeds, whatever came before: the
   // factors of an earlier accepted correction (here of a different size) must not be applied.
   u.clear();

@@ -164,13 +164,6 @@ void check_list(const Configuration<D>& c, const NeighborList<D>& list, bool jus
     const auto b = std::make_tuple(bd[k].i, bd[k].j, bd[k].image);
     ASSERT_LT(a, b);
   }
-  // Each boundary pair's slot names its image in images(), a sorted set of distinct images.
-  const auto& images = list.images();
-  for (std::size_t k = 1; k < images.size(); ++k) ASSERT_LT(images[k - 1], images[k]);
-  for (const auto& p : bd) {
-    ASSERT_LT(p.slot, images.size());
-    ASSERT_EQ(images[p.slot], p.image);
-  }
   const std::set<PairKey<D>> as_set(pairs.begin(), pairs.end());
   ASSERT_EQ(as_set.size(), pairs.size()) << "duplicate list entries";
   for (const auto& k : pairs) {
