@@ -4,8 +4,8 @@
 # and where LAMMPS's time goes. Writes tests/bench/results/lammps_compare.md.
 #
 # usage: tests/bench/lammps_compare.sh [BUILD_DIR] [-- extra options of lammps_compare.py]
-#   BUILD_DIR   yieldscale build directory (default /work/main/build); yieldscale is built
-#               there if missing
+#   BUILD_DIR   yieldscale build directory (default /work/main/build); yieldscale and
+#               sim_bench (the force-kernel row) are built there if missing
 #   env LAMMPS_SCRIPTS  folder with in.aqs2d, in.aqs3d, relax.inc, make_table.py
 #                       (default /work/shared/lammps)
 #   env RESULTS         report path (default tests/bench/results/lammps_compare.md)
@@ -40,6 +40,14 @@ if ! command -v lmp >/dev/null 2>&1; then
 fi
 
 bench_private_exe
+
+# The report's row for yieldscale's force kernel comes from sim_bench (an EXCLUDE_FROM_ALL
+# target, so `make build` leaves it out): built here if missing. Without it the row is left out.
+if [[ ! -x "$build/tests/sim_bench" ]]; then
+  echo "$name: building sim_bench in $build (for the force-kernel row)" >&2
+  cmake --build "$build" -j2 --target sim_bench >&2 ||
+    echo "$name: warning: could not build sim_bench; the report leaves out the kernel row" >&2
+fi
 
 bench_run_driver "$here/lammps_compare.py" --build "$build" --exe "$exe" --work "$work" \
   --out "$results" --lammps-scripts "$scripts" "$@"
