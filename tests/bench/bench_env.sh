@@ -36,10 +36,15 @@ bench_private_exe() {
 
 bench_run_driver() {
   mkdir -p "$(dirname "$results")"
+  local before
+  before="$(stat -c %Y "$results" 2>/dev/null || echo none)"
   "$python" "$@" &
   local child=$!
   # Stop the driver (which stops its own child) on Ctrl-C or kill, then clean up.
   trap 'kill -TERM "$child" 2>/dev/null; wait "$child" 2>/dev/null; exit 130' INT TERM
   wait "$child" || die "benchmark failed (see the message above)"
-  echo "$name: wrote $results" >&2
+  # Not after --help, which writes nothing.
+  if [[ "$(stat -c %Y "$results" 2>/dev/null || echo none)" != "$before" ]]; then
+    echo "$name: wrote $results" >&2
+  fi
 }
