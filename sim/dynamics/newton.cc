@@ -104,7 +104,7 @@ Correction update_correction(NewtonWorkspace<D>& ws, int max_columns) {
   const auto changed = [&](std::uint64_t tag) {
     return std::binary_search(changed_tags.begin(), changed_tags.end(), tag);
   };
-  bool modified = ws.correction.retain(changed);
+  ws.correction.retain(changed);
   std::vector<std::uint64_t> present;
   present.reserve(ws.correction.columns().size());
   for (const auto& c : ws.correction.columns()) present.push_back(c.tag);
@@ -144,11 +144,10 @@ Correction update_correction(NewtonWorkspace<D>& ws, int max_columns) {
     for (const auto& [row, v] : column.entry) ws.column[row] = 0.0;
     ws.correction.add(std::move(column));
     ++ws.correction_columns;
-    modified = true;
   }
-  return (!modified && ws.correction.ready()) || ws.correction.refresh()
-             ? Correction::kReady
-             : Correction::kNotPositiveDefinite;
+  // A column added or dropped leaves the correction not ready, as does a refused refresh.
+  return ws.correction.ready() || ws.correction.refresh() ? Correction::kReady
+                                                          : Correction::kNotPositiveDefinite;
 }
 
 // max_i |r_i| over the particles' D-vectors of r.

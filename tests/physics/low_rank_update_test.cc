@@ -129,7 +129,8 @@ TEST(LowRankUpdate, RefusesACorrectionThatIsNotPositiveDefinite) {
   u.clear();
   u.add(m.column(1, 1.0, {{3, 1.0}}));
   u.add(m.column(2, 1.0, {{9, 1.0}}));
-  ASSERT_TRUE(u.refresh() && u.ready());
+  ASSERT_TRUE(u.refresh());
+  ASSERT_TRUE(u.ready());
   u.add(m.column(3, -1.0, {{5, 2.0 * std::sqrt(m.dense(5, 5))}}));
   EXPECT_FALSE(u.refresh());
   EXPECT_FALSE(u.ready());
