@@ -4,7 +4,7 @@
 #   bench_private_exe       builds yieldscale in $build if missing and copies it into $work
 #                           (a fresh temporary folder, removed on exit), as $exe
 #   bench_run_driver ARGS   runs the Python driver in the background, stops it on Ctrl-C or kill,
-#                           and fails if it fails
+#                           and fails if it fails (the driver says what it wrote)
 # shellcheck shell=bash
 
 die() { echo "$name: error: $*" >&2; exit 1; }
@@ -36,15 +36,10 @@ bench_private_exe() {
 
 bench_run_driver() {
   mkdir -p "$(dirname "$results")"
-  local before
-  before="$(stat -c %Y "$results" 2>/dev/null || echo none)"
   "$python" "$@" &
   local child=$!
   # Stop the driver (which stops its own child) on Ctrl-C or kill, then clean up.
   trap 'kill -TERM "$child" 2>/dev/null; wait "$child" 2>/dev/null; exit 130' INT TERM
+  # The driver itself says what it wrote (nothing after --help).
   wait "$child" || die "benchmark failed (see the message above)"
-  # Not after --help, which writes nothing.
-  if [[ "$(stat -c %Y "$results" 2>/dev/null || echo none)" != "$before" ]]; then
-    echo "$name: wrote $results" >&2
-  fi
 }

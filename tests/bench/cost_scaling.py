@@ -200,6 +200,7 @@ def main():
         steps = raw["meta"].get("steps", first["steps"] // first["seeds"])
         write_report(args.out, raw["n_scan"], raw["p_scan"], raw["fits"], raw["meta"], steps,
                      raw["meta"].get("repeats", args.repeats))
+        bl.log(f"wrote {args.out} (from {args.render_json})")
         return
     if not args.work:
         ap.error("--work is required")

@@ -1013,6 +1013,7 @@ def main():
             c["mu_checks"].update(mu_checks(c["variants"], missing))
         micro = {int(k): v for k, v in raw["micro"].items()}
         write_report(args.out, raw["cases"], micro, raw["yieldscale_kernel"], raw["meta"])
+        bl.log(f"wrote {args.out} (from {args.render_json})")
         return
     if not args.work:
         ap.error("--work is required")
