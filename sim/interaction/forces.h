@@ -29,12 +29,28 @@ struct PairSums {
 // What a force evaluation computes besides the forces. What is not asked for is not computed.
 enum class PairExtras { kNone, kEnergy, kSums };
 
-// Sets force[i] to the net contact force on i; returns the energy with kEnergy or kSums (else
-// 0), and with kSums also fills *sums (energy, virial, r^2 sum, touching pairs).
+namespace detail {
+
+// accumulate_pair_forces in 3D (padded_forces.cc): the pair loop on copies of the positions and
+// forces padded to four doubles per particle, so that a separation, a pair's force and each
+// update of f_i and f_j is one operation on four lanes (two of SSE2's, or one of AVX2's where
+// the processor has it and allow_avx2 is set) instead of three scalar ones, as Eigen does for a
+// 3-vector. The same IEEE operations on every value in the same order as pair_forces_by_twos
+// (r^2 as Eigen's squaredNorm, (d_x^2 + d_y^2) + d_z^2, each term by HarmonicContact, every sum
+// in the list's order; no fused multiply-add), so the same bits on any processor. With the
+// copies (two passes over the particles) an evaluation takes 0.75-0.8x the time of that loop
+// in 3D N = 512 by AVX2, 0.85-0.9x by SSE2 (docs/benchmarks.md).
+template <PairExtras kExtras>
+double padded_pair_forces3(const Configuration<3>& c, const NeighborList<3>& list,
+                           const HarmonicContact& contact, std::vector<Vec<3>>& force,
+                           PairSums<3>* sums, bool allow_avx2);
+
+// The pair loop on the configuration's own vectors, the touching pairs two at a time: what
+// accumulate_pair_forces runs in 2D (where Eigen's 2-vectors fill an SSE2 register already).
 template <int D, PairExtras kExtras>
-double accumulate_pair_forces(const Configuration<D>& c, const NeighborList<D>& list,
-                              const HarmonicContact& contact, std::vector<Vec<D>>& force,
-                              PairSums<D>* sums) {
+double pair_forces_by_twos(const Configuration<D>& c, const NeighborList<D>& list,
+                           const HarmonicContact& contact, std::vector<Vec<D>>& force,
+                           PairSums<D>* sums) {
   constexpr bool kWithEnergy = kExtras != PairExtras::kNone;
   constexpr bool kWithSums = kExtras == PairExtras::kSums;
   force.assign(c.position.size(), Vec<D>::Zero());
@@ -84,6 +100,21 @@ double accumulate_pair_forces(const Configuration<D>& c, const NeighborList<D>& 
     sums->touching = touching;
   }
   return energy;
+}
+
+}  // namespace detail
+
+// Sets force[i] to the net contact force on i; returns the energy with kEnergy or kSums (else
+// 0), and with kSums also fills *sums (energy, virial, r^2 sum, touching pairs).
+template <int D, PairExtras kExtras>
+double accumulate_pair_forces(const Configuration<D>& c, const NeighborList<D>& list,
+                              const HarmonicContact& contact, std::vector<Vec<D>>& force,
+                              PairSums<D>* sums) {
+  if constexpr (D == 3) {
+    return detail::padded_pair_forces3<kExtras>(c, list, contact, force, sums, true);
+  } else {
+    return detail::pair_forces_by_twos<D, kExtras>(c, list, contact, force, sums);
+  }
 }
 
 // Sets force[i] to the net contact force on i. With kSums, also fills *sums.

@@ -275,14 +275,16 @@ TYPED_TEST(ForceInvariants, OffsetRepresentationDoesNotMatter) {
   }
 }
 
-TYPED_TEST(ForceInvariants, PairsByTwosGiveTheBitsOfOnePairAtATime) {
+TYPED_TEST(ForceInvariants, KernelsGiveTheBitsOfOnePairAtATime) {
   constexpr int D = TypeParam::value;
-  // compute_forces evaluates the touching pairs two at a time (HarmonicContact's two-pair form,
-  // packed square roots and divisions); the contact law one pair at a time, in the list's order,
-  // must give the same forces, energy and virial bit for bit: IEEE square roots and divisions
-  // are correctly rounded whatever the register. With the particles taken one fewer at a time
-  // the number of touching pairs is odd in some cases and even in others (the last pair then
-  // has no partner).
+  // compute_forces evaluates the touching pairs two at a time in 2D (HarmonicContact's two-pair
+  // form, packed square roots and divisions) and in 3D on positions and forces padded to four
+  // lanes, by SSE2 or, where the processor has it, AVX2. The contact law one pair at a time, in
+  // the list's order, must give the same forces, energy and virial bit for bit: IEEE square
+  // roots and divisions are correctly rounded whatever the register, and each form makes the
+  // same operations in the same order. With the particles taken one fewer at a time the number
+  // of touching pairs is odd in some cases and even in others (the last pair then has no
+  // partner).
   const Configuration<D> full = overlapping_configuration<D>(0.37, 7);
   int odd = 0;
   int even = 0;
@@ -306,24 +308,80 @@ TYPED_TEST(ForceInvariants, PairsByTwosGiveTheBitsOfOnePairAtATime) {
           expected.r2_sum += r2;
           ++expected.touching;
         });
+    (expected.touching % 2 == 1 ? odd : even) += 1;
+    SCOPED_TRACE(std::to_string(expected.touching) + " touching pairs");
+    auto expect_reference_forces = [&](const std::vector<Vec<D>>& f) {
+      ASSERT_EQ(f.size(), reference.size());
+      for (std::size_t i = 0; i < f.size(); ++i) {
+        for (int a = 0; a < D; ++a) EXPECT_EQ(f[i][a], reference[i][a]) << "particle " << i;
+      }
+    };
+    auto expect_reference_sums = [&](const PairSums<D>& sums) {
+      EXPECT_EQ(sums.touching, expected.touching);
+      EXPECT_EQ(sums.energy, expected.energy);
+      EXPECT_EQ(sums.r2_sum, expected.r2_sum);
+      for (int a = 0; a < D * D; ++a) EXPECT_EQ(sums.virial.data()[a], expected.virial.data()[a]);
+    };
     std::vector<Vec<D>> f;
     PairSums<D> sums;
     compute_forces<D, true>(c, list, contact, f, &sums);
-    (expected.touching % 2 == 1 ? odd : even) += 1;
-    SCOPED_TRACE(std::to_string(expected.touching) + " touching pairs");
-    EXPECT_EQ(sums.touching, expected.touching);
-    EXPECT_EQ(sums.energy, expected.energy);
-    EXPECT_EQ(sums.r2_sum, expected.r2_sum);
-    for (int a = 0; a < D * D; ++a) EXPECT_EQ(sums.virial.data()[a], expected.virial.data()[a]);
-    ASSERT_EQ(f.size(), reference.size());
-    for (std::size_t i = 0; i < f.size(); ++i) {
-      for (int a = 0; a < D; ++a) EXPECT_EQ(f[i][a], reference[i][a]) << "particle " << i;
-    }
+    expect_reference_sums(sums);
+    expect_reference_forces(f);
     EXPECT_EQ(compute_forces_energy<D>(c, list, contact, f), expected.energy);
+    expect_reference_forces(f);
+    compute_forces<D, false>(c, list, contact, f);
+    expect_reference_forces(f);
+    if constexpr (D == 3) {
+      // The SSE2 form, which compute_forces runs only where the processor has no AVX2.
+      SCOPED_TRACE("SSE2");
+      PairSums<D> sse2_sums;
+      detail::padded_pair_forces3<PairExtras::kSums>(c, list, contact, f, &sse2_sums, false);
+      expect_reference_sums(sse2_sums);
+      expect_reference_forces(f);
+      EXPECT_EQ(
+          detail::padded_pair_forces3<PairExtras::kEnergy>(c, list, contact, f, nullptr, false),
+          expected.energy);
+      expect_reference_forces(f);
+      detail::padded_pair_forces3<PairExtras::kNone>(c, list, contact, f, nullptr, false);
+      expect_reference_forces(f);
+    }
   }
   // Both parities were exercised.
   EXPECT_GT(odd, 0);
   EXPECT_GT(even, 0);
+}
+
+TEST(PaddedForces, ParticleTouchingItsOwnImage) {
+  // In a box shorter than a contact distance a particle touches its own image across a face
+  // (the list keeps one of each +-n pair): f_i gets +fij and -fij, and the padded 3D loop must
+  // give the portable loop's bits there too, the net force and virial included.
+  Configuration<3> c;
+  c.box = LeesEdwardsBox<3>(Vec<3>(0.9, 3.0, 3.0), 0.01);
+  c.position = {Vec<3>(0.2, 0.5, 0.7), Vec<3>(0.3, 1.9, 2.1), Vec<3>(0.6, 1.2, 1.4)};
+  c.diameter = {1.0, 1.4, 1.0};
+  NeighborList<3> list(1.4, kSkin);
+  list.build(c);
+  bool self = false;
+  for (const auto& p : list.boundary()) self = self || p.i == p.j;
+  ASSERT_TRUE(self) << "no particle is listed with its own image";
+  const HarmonicContact contact(kStiffness);
+  std::vector<Vec<3>> portable;
+  PairSums<3> portable_sums;
+  detail::pair_forces_by_twos<3, PairExtras::kSums>(c, list, contact, portable, &portable_sums);
+  ASSERT_GT(portable_sums.touching, 0);
+  for (const bool avx2 : {false, true}) {
+    SCOPED_TRACE(avx2 ? "AVX2 where the processor has it" : "SSE2");
+    std::vector<Vec<3>> f;
+    PairSums<3> sums;
+    detail::padded_pair_forces3<PairExtras::kSums>(c, list, contact, f, &sums, avx2);
+    EXPECT_EQ(sums.touching, portable_sums.touching);
+    EXPECT_EQ(sums.energy, portable_sums.energy);
+    for (int a = 0; a < 9; ++a) EXPECT_EQ(sums.virial.data()[a], portable_sums.virial.data()[a]);
+    ASSERT_EQ(f.size(), portable.size());
+    for (std::size_t i = 0; i < f.size(); ++i) {
+      for (int a = 0; a < 3; ++a) EXPECT_EQ(f[i][a], portable[i][a]) << "particle " << i;
+    }
+  }
 }
 
 }  // namespace
