@@ -35,11 +35,12 @@ namespace detail {
 // forces padded to four doubles per particle, so that a separation, a pair's force and each
 // update of f_i and f_j is one operation on four lanes (two of SSE2's, or one of AVX2's where
 // the processor has it and allow_avx2 is set) instead of three scalar ones, as Eigen does for a
-// 3-vector. The same IEEE operations on every value in the same order as pair_forces_by_twos
-// (r^2 as Eigen's squaredNorm, (d_x^2 + d_y^2) + d_z^2, each term by HarmonicContact, every sum
-// in the list's order; no fused multiply-add), so the same bits on any processor. With the
-// copies (two passes over the particles) an evaluation takes 0.75-0.8x the time of that loop
-// in 3D N = 512 by AVX2, 0.85-0.9x by SSE2 (docs/benchmarks.md).
+// 3-vector; by AVX2 also the square roots and divisions of four listed pairs at once. The same
+// IEEE operations on every value in the same order as pair_forces_by_twos (r^2 as Eigen's
+// squaredNorm, (d_x^2 + d_y^2) + d_z^2, each term as HarmonicContact's, every sum in the list's
+// order; no fused multiply-add), so the same bits on any processor. With the copies (two passes
+// over the particles) an evaluation takes about 0.65x the time of that loop in 3D N = 512 by
+// AVX2, 0.85-0.9x by SSE2 (docs/benchmarks.md).
 template <PairExtras kExtras>
 double padded_pair_forces3(const Configuration<3>& c, const NeighborList<3>& list,
                            const HarmonicContact& contact, std::vector<Vec<3>>& force,

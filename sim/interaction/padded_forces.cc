@@ -1,14 +1,20 @@
 // The 3D pair loop of accumulate_pair_forces (forces.h) on positions and forces padded to four
 // doubles per particle. Eigen keeps a 3-vector in three scalars, so a pair's separation, its
 // force and the updates of f_i and f_j were three operations each, with their loads and stores;
-// on four lanes each is one (AVX2) or two (SSE2). Each value sees the operations of the portable
-// loop in its order, so the forces, energy and virial are the same bits on every x86-64.
+// on four lanes each is one (AVX2) or two (SSE2). The AVX2 form also takes the square roots and
+// divisions of four listed pairs at once. Each value sees the operations of the portable loop in
+// its order, so the forces, energy and virial are the same bits on every x86-64.
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <utility>
 #include <vector>
 
 #include "sim/dynamics/simd_pair.h"
+
+#ifdef YS_SIMD_AVX2
+#include <immintrin.h>
+#endif
 #include "sim/interaction/forces.h"
 
 namespace sim::detail {
@@ -51,10 +57,11 @@ struct Totals {
 };
 
 // The pair loop of accumulate_pair_forces on the padded copies x and f (f zero on entry, lane 3
-// of x zero): the same operations on each value, in the same order, as the portable loop.
+// of x zero), one pair at a time: the same operations on each value, in the same order, as the
+// portable loop. By SSE2, as GCC and Clang compile the vector extension for baseline x86-64.
 template <PairExtras kExtras>
-[[gnu::always_inline]] inline void pair_loop_body(const Inputs& in, const double* __restrict x,
-                                                  double* __restrict f, Totals& totals) {
+[[gnu::noinline]] void pair_loop_sse2(const Inputs& in, const double* __restrict x,
+                                      double* __restrict f, Totals& totals) {
   constexpr bool kWithEnergy = kExtras != PairExtras::kNone;
   constexpr bool kWithSums = kExtras == PairExtras::kSums;
   double energy = 0.0;
@@ -111,19 +118,153 @@ template <PairExtras kExtras>
   totals.virial[2] = virial2;
 }
 
+#ifdef YS_SIMD_AVX2
+// The AVX2 form takes the listed pairs four at a time: their r^2 in one register (the four
+// separations' squares transposed), the four contact distances, and for all four one packed
+// square root and one packed division; then each touching pair's force is added to f_i and
+// subtracted from f_j in the list's order, and the others are skipped. The divider, shared by
+// square roots and divisions and not pipelined, is what one pair at a time waited on. Packed
+// square roots and divisions are IEEE's, correctly rounded like the scalar ones, so the bits are
+// those of the SSE2 form.
+#pragma GCC push_options
+#pragma GCC target("avx2")
+
 template <PairExtras kExtras>
-[[gnu::noinline]] void pair_loop_sse2(const Inputs& in, const double* __restrict x,
+[[gnu::noinline]] void pair_loop_avx2(const Inputs& in, const double* __restrict x,
                                       double* __restrict f, Totals& totals) {
-  pair_loop_body<kExtras>(in, x, f, totals);
+  constexpr bool kWithEnergy = kExtras != PairExtras::kNone;
+  constexpr bool kWithSums = kExtras == PairExtras::kSums;
+  const double stiffness = in.contact->stiffness();
+  const __m256d k = _mm256_set1_pd(stiffness);
+  const __m256d half_k = _mm256_set1_pd(0.5 * stiffness);  // HarmonicContact's 0.5 * K
+  const __m256d half = _mm256_set1_pd(0.5);
+  const double* const diameter = in.diameter;
+  const LeesEdwardsBox<3> box = *in.box;
+  double energy = 0.0;
+  double r2_sum = 0.0;
+  long long touching = 0;
+  __m256d virial0 = _mm256_setzero_pd();
+  __m256d virial1 = _mm256_setzero_pd();
+  __m256d virial2 = _mm256_setzero_pd();
+
+  // Adds a touching pair's terms and its force.
+  auto add = [&](std::uint32_t i, std::uint32_t j, __m256d d, double force_over_r, double e,
+                 double r2) {
+    const __m256d fij = _mm256_mul_pd(_mm256_set1_pd(force_over_r), d);
+    _mm256_storeu_pd(f + 4 * i, _mm256_add_pd(_mm256_loadu_pd(f + 4 * i), fij));
+    _mm256_storeu_pd(f + 4 * j, _mm256_sub_pd(_mm256_loadu_pd(f + 4 * j), fij));
+    if constexpr (kWithEnergy) energy += e;
+    if constexpr (kWithSums) {
+      alignas(32) double fa[4];
+      _mm256_store_pd(fa, fij);
+      virial0 = _mm256_add_pd(virial0, _mm256_mul_pd(d, _mm256_set1_pd(fa[0])));
+      virial1 = _mm256_add_pd(virial1, _mm256_mul_pd(d, _mm256_set1_pd(fa[1])));
+      virial2 = _mm256_add_pd(virial2, _mm256_mul_pd(d, _mm256_set1_pd(fa[2])));
+      r2_sum += r2;
+      ++touching;
+    }
+  };
+
+  // Four pairs (i[q], j[q]) with separations d[q].
+  auto four = [&](const std::uint32_t* i, const std::uint32_t* j, const __m256d* d) {
+    const __m256d q0 = _mm256_mul_pd(d[0], d[0]);
+    const __m256d q1 = _mm256_mul_pd(d[1], d[1]);
+    const __m256d q2 = _mm256_mul_pd(d[2], d[2]);
+    const __m256d q3 = _mm256_mul_pd(d[3], d[3]);
+    const __m256d t0 = _mm256_unpacklo_pd(q0, q1);  // x0 x1 z0 z1
+    const __m256d t1 = _mm256_unpackhi_pd(q0, q1);  // y0 y1 0 0
+    const __m256d t2 = _mm256_unpacklo_pd(q2, q3);
+    const __m256d t3 = _mm256_unpackhi_pd(q2, q3);
+    const __m256d xx = _mm256_permute2f128_pd(t0, t2, 0x20);
+    const __m256d yy = _mm256_permute2f128_pd(t1, t3, 0x20);
+    const __m256d zz = _mm256_permute2f128_pd(t0, t2, 0x31);
+    const __m256d r2 = _mm256_add_pd(_mm256_add_pd(xx, yy), zz);  // (d_x^2 + d_y^2) + d_z^2
+    const __m256d di =
+        _mm256_set_pd(diameter[i[3]], diameter[i[2]], diameter[i[1]], diameter[i[0]]);
+    const __m256d dj =
+        _mm256_set_pd(diameter[j[3]], diameter[j[2]], diameter[j[1]], diameter[j[0]]);
+    const __m256d sigma = _mm256_mul_pd(half, _mm256_add_pd(di, dj));
+    const __m256d on = _mm256_cmp_pd(r2, _mm256_mul_pd(sigma, sigma), _CMP_LT_OQ);
+    const int mask = _mm256_movemask_pd(on);
+    if (mask == 0) return;
+    const __m256d r = _mm256_sqrt_pd(r2);
+    const __m256d overlap = _mm256_sub_pd(sigma, r);
+    alignas(32) double fo[4];
+    alignas(32) double e[4];
+    alignas(32) double r2s[4];
+    _mm256_store_pd(fo, _mm256_div_pd(_mm256_mul_pd(k, overlap), r));
+    if constexpr (kWithEnergy) {
+      _mm256_store_pd(e, _mm256_mul_pd(_mm256_mul_pd(half_k, overlap), overlap));
+    }
+    if constexpr (kWithSums) _mm256_store_pd(r2s, r2);
+    for (int q = 0; q < 4; ++q) {
+      if (!(mask >> q & 1)) continue;
+      add(i[q], j[q], d[q], fo[q], kWithEnergy ? e[q] : 0.0, kWithSums ? r2s[q] : 0.0);
+    }
+  };
+
+  // One pair, the distance tested first (the rest of a list not a multiple of four).
+  auto one = [&](std::uint32_t i, std::uint32_t j, __m256d d) {
+    const __m256d sq = _mm256_mul_pd(d, d);
+    const __m128d lo = _mm256_castpd256_pd128(sq);
+    const double r2 = _mm_cvtsd_f64(
+        _mm_add_sd(_mm_add_sd(lo, _mm_unpackhi_pd(lo, lo)), _mm256_extractf128_pd(sq, 1)));
+    const double sigma = 0.5 * (diameter[i] + diameter[j]);
+    if (!(r2 < sigma * sigma)) return;
+    const PairTerm t = (*in.contact)(std::sqrt(r2), sigma);
+    add(i, j, d, t.force_over_r, t.energy, r2);
+  };
+
+  const auto* const interior = in.interior;
+  const std::size_t interior_count = in.interior_count;
+  std::size_t p = 0;
+  for (; p + 4 <= interior_count; p += 4) {
+    std::uint32_t i[4];
+    std::uint32_t j[4];
+    __m256d d[4];
+    for (int q = 0; q < 4; ++q) {
+      i[q] = interior[p + q].first;
+      j[q] = interior[p + q].second;
+      d[q] = _mm256_sub_pd(_mm256_loadu_pd(x + 4 * i[q]), _mm256_loadu_pd(x + 4 * j[q]));
+    }
+    four(i, j, d);
+  }
+  for (; p < interior_count; ++p) {
+    const auto [i, j] = interior[p];
+    one(i, j, _mm256_sub_pd(_mm256_loadu_pd(x + 4 * i), _mm256_loadu_pd(x + 4 * j)));
+  }
+  const auto* const boundary = in.boundary;
+  const std::size_t boundary_count = in.boundary_count;
+  auto separation = [&](const NeighborList<3>::ImagePair& b) {
+    const Vec<3> s = box.image_shift(b.image);
+    return _mm256_sub_pd(_mm256_sub_pd(_mm256_loadu_pd(x + 4 * b.i), _mm256_loadu_pd(x + 4 * b.j)),
+                         _mm256_set_pd(0.0, s[2], s[1], s[0]));
+  };
+  p = 0;
+  for (; p + 4 <= boundary_count; p += 4) {
+    std::uint32_t i[4];
+    std::uint32_t j[4];
+    __m256d d[4];
+    for (int q = 0; q < 4; ++q) {
+      i[q] = boundary[p + q].i;
+      j[q] = boundary[p + q].j;
+      d[q] = separation(boundary[p + q]);
+    }
+    four(i, j, d);
+  }
+  for (; p < boundary_count; ++p) one(boundary[p].i, boundary[p].j, separation(boundary[p]));
+
+  totals.energy = energy;
+  totals.r2_sum = r2_sum;
+  totals.touching = touching;
+  alignas(32) double v[3][4];
+  _mm256_store_pd(v[0], virial0);
+  _mm256_store_pd(v[1], virial1);
+  _mm256_store_pd(v[2], virial2);
+  for (int b = 0; b < 3; ++b) totals.virial[b] = Quad{v[b][0], v[b][1], v[b][2], v[b][3]};
 }
 
-#ifdef YS_SIMD_AVX2
-template <PairExtras kExtras>
-[[gnu::noinline, gnu::target("avx2")]] void pair_loop_avx2(const Inputs& in,
-                                                           const double* __restrict x,
-                                                           double* __restrict f, Totals& totals) {
-  pair_loop_body<kExtras>(in, x, f, totals);
-}
+#pragma GCC pop_options
 #endif
 
 // The padded copies, kept per thread so that an evaluation allocates nothing once they have
