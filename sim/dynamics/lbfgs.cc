@@ -44,24 +44,15 @@ double sum4(std::size_t count, Op op) {
 // is compiled twice from one body, for SSE2 (the compiler makes each Quad operation two of
 // SSE2's) and for AVX2 (one each), chosen at run time: the same IEEE operations on every element
 // in the same order, without fused multiply-adds, so the same bits either way.
-using Quad = double __attribute__((vector_size(32)));
+using simd::load4;
+using simd::Quad;
+using simd::splat4;
+using simd::store4;
 
 // The helpers return Quads, which without AVX are returned differently (GCC's -Wpsabi, at every
 // call, and where templates are instantiated, at the end of the file): always inlined, in this
 // file alone, they are never called through an ABI, so the warning is off in this file.
 #pragma GCC diagnostic ignored "-Wpsabi"
-
-[[gnu::always_inline]] inline Quad load4(const double* p) {
-  Quad v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-
-[[gnu::always_inline]] inline void store4(double* p, const Quad& v) {
-  std::memcpy(p, &v, sizeof v);
-}
-
-[[gnu::always_inline]] inline Quad splat4(double v) { return Quad{v, v, v, v}; }
 
 [[gnu::always_inline]] inline double lanes_sum(const Quad& v) {
   return (v[0] + v[1]) + (v[2] + v[3]);

@@ -39,8 +39,9 @@ namespace detail {
 // IEEE operations on every value in the same order as pair_forces_by_twos (r^2 as Eigen's
 // squaredNorm, (d_x^2 + d_y^2) + d_z^2, each term as HarmonicContact's, every sum in the list's
 // order; no fused multiply-add), so the same bits on any processor. With the copies (two passes
-// over the particles) an evaluation takes about 0.65x the time of that loop in 3D N = 512 by
-// AVX2, 0.85-0.9x by SSE2 (docs/benchmarks.md).
+// over the particles), in 3D N = 512 (fastest of 5, docs/benchmarks.md): one pair at a time
+// 0.71-0.82x the time of that loop by AVX2 and 0.84-0.98x by SSE2, and four pairs at a time by
+// AVX2 0.80-0.85x the time of one pair at a time in most processes.
 template <PairExtras kExtras>
 double padded_pair_forces3(const Configuration<3>& c, const NeighborList<3>& list,
                            const HarmonicContact& contact, std::vector<Vec<3>>& force,

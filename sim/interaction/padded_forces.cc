@@ -6,7 +6,6 @@
 // its order, so the forces, energy and virial are the same bits on every x86-64.
 #include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <utility>
 #include <vector>
 
@@ -21,23 +20,15 @@ namespace sim::detail {
 
 namespace {
 
-// Four doubles: one particle's x, y, z and a zero. GCC's and Clang's vector extension, so that
-// one body compiles into SSE2 (two operations of two lanes each) and AVX2 (one of four).
-using Quad = double __attribute__((vector_size(32)));
+// A particle's x, y, z and a zero in a Quad (simd_pair.h).
+using simd::load4;
+using simd::Quad;
+using simd::splat4;
+using simd::store4;
 
-// The helpers take and return Quads, which without AVX are passed differently (GCC's -Wpsabi at
-// every call): always inlined, in this file alone, they are never called through an ABI.
+// Quads are passed differently without AVX (GCC's -Wpsabi at every call of the helpers): always
+// inlined, in this file alone, they are never called through an ABI.
 #pragma GCC diagnostic ignored "-Wpsabi"
-
-[[gnu::always_inline]] inline Quad load4(const double* p) {
-  Quad v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-
-[[gnu::always_inline]] inline void store4(double* p, const Quad& v) {
-  std::memcpy(p, &v, sizeof v);
-}
 
 struct Inputs {
   const std::pair<std::uint32_t, std::uint32_t>* interior;
@@ -84,18 +75,14 @@ template <PairExtras kExtras>
     const double sigma = 0.5 * (diameter[i] + diameter[j]);
     if (!(r2 < sigma * sigma)) return;
     const PairTerm t = contact(std::sqrt(r2), sigma);
-    const Quad fo = {t.force_over_r, t.force_over_r, t.force_over_r, t.force_over_r};
-    const Quad fij = fo * d;
+    const Quad fij = splat4(t.force_over_r) * d;
     store4(f + 4 * i, load4(f + 4 * i) + fij);
     store4(f + 4 * j, load4(f + 4 * j) - fij);
     if constexpr (kWithEnergy) energy += t.energy;
     if constexpr (kWithSums) {
-      const Quad f0 = {fij[0], fij[0], fij[0], fij[0]};
-      const Quad f1 = {fij[1], fij[1], fij[1], fij[1]};
-      const Quad f2 = {fij[2], fij[2], fij[2], fij[2]};
-      virial0 += d * f0;
-      virial1 += d * f1;
-      virial2 += d * f2;
+      virial0 += d * splat4(fij[0]);
+      virial1 += d * splat4(fij[1]);
+      virial2 += d * splat4(fij[2]);
       r2_sum += r2;
       ++touching;
     }
@@ -134,8 +121,9 @@ template <PairExtras kExtras>
                                       double* __restrict f, Totals& totals) {
   constexpr bool kWithEnergy = kExtras != PairExtras::kNone;
   constexpr bool kWithSums = kExtras == PairExtras::kSums;
-  const double stiffness = in.contact->stiffness();
-  const __m256d k = _mm256_set1_pd(stiffness);
+  const HarmonicContact contact = *in.contact;
+  const double stiffness = contact.stiffness();
+  const __m256d stiffness4 = _mm256_set1_pd(stiffness);
   const __m256d half_k = _mm256_set1_pd(0.5 * stiffness);  // HarmonicContact's 0.5 * K
   const __m256d half = _mm256_set1_pd(0.5);
   const double* const diameter = in.diameter;
@@ -155,11 +143,9 @@ template <PairExtras kExtras>
     _mm256_storeu_pd(f + 4 * j, _mm256_sub_pd(_mm256_loadu_pd(f + 4 * j), fij));
     if constexpr (kWithEnergy) energy += e;
     if constexpr (kWithSums) {
-      alignas(32) double fa[4];
-      _mm256_store_pd(fa, fij);
-      virial0 = _mm256_add_pd(virial0, _mm256_mul_pd(d, _mm256_set1_pd(fa[0])));
-      virial1 = _mm256_add_pd(virial1, _mm256_mul_pd(d, _mm256_set1_pd(fa[1])));
-      virial2 = _mm256_add_pd(virial2, _mm256_mul_pd(d, _mm256_set1_pd(fa[2])));
+      virial0 = _mm256_add_pd(virial0, _mm256_mul_pd(d, _mm256_permute4x64_pd(fij, 0x00)));
+      virial1 = _mm256_add_pd(virial1, _mm256_mul_pd(d, _mm256_permute4x64_pd(fij, 0x55)));
+      virial2 = _mm256_add_pd(virial2, _mm256_mul_pd(d, _mm256_permute4x64_pd(fij, 0xaa)));
       r2_sum += r2;
       ++touching;
     }
@@ -192,7 +178,7 @@ template <PairExtras kExtras>
     alignas(32) double fo[4];
     alignas(32) double e[4];
     alignas(32) double r2s[4];
-    _mm256_store_pd(fo, _mm256_div_pd(_mm256_mul_pd(k, overlap), r));
+    _mm256_store_pd(fo, _mm256_div_pd(_mm256_mul_pd(stiffness4, overlap), r));
     if constexpr (kWithEnergy) {
       _mm256_store_pd(e, _mm256_mul_pd(_mm256_mul_pd(half_k, overlap), overlap));
     }
@@ -211,57 +197,52 @@ template <PairExtras kExtras>
         _mm_add_sd(_mm_add_sd(lo, _mm_unpackhi_pd(lo, lo)), _mm256_extractf128_pd(sq, 1)));
     const double sigma = 0.5 * (diameter[i] + diameter[j]);
     if (!(r2 < sigma * sigma)) return;
-    const PairTerm t = (*in.contact)(std::sqrt(r2), sigma);
+    const PairTerm t = contact(std::sqrt(r2), sigma);
     add(i, j, d, t.force_over_r, t.energy, r2);
   };
 
-  const auto* const interior = in.interior;
-  const std::size_t interior_count = in.interior_count;
-  std::size_t p = 0;
-  for (; p + 4 <= interior_count; p += 4) {
-    std::uint32_t i[4];
-    std::uint32_t j[4];
-    __m256d d[4];
-    for (int q = 0; q < 4; ++q) {
-      i[q] = interior[p + q].first;
-      j[q] = interior[p + q].second;
-      d[q] = _mm256_sub_pd(_mm256_loadu_pd(x + 4 * i[q]), _mm256_loadu_pd(x + 4 * j[q]));
+  // The listed pairs [0, count), pair k's particles and separation by pair_at(k, i, j): four at
+  // a time, then one at a time.
+  auto sweep = [&](std::size_t count, auto pair_at) {
+    std::size_t k = 0;
+    for (; k + 4 <= count; k += 4) {
+      std::uint32_t i[4];
+      std::uint32_t j[4];
+      __m256d d[4];
+      for (int q = 0; q < 4; ++q) d[q] = pair_at(k + q, i[q], j[q]);
+      four(i, j, d);
     }
-    four(i, j, d);
-  }
-  for (; p < interior_count; ++p) {
-    const auto [i, j] = interior[p];
-    one(i, j, _mm256_sub_pd(_mm256_loadu_pd(x + 4 * i), _mm256_loadu_pd(x + 4 * j)));
-  }
-  const auto* const boundary = in.boundary;
-  const std::size_t boundary_count = in.boundary_count;
-  auto separation = [&](const NeighborList<3>::ImagePair& b) {
-    const Vec<3> s = box.image_shift(b.image);
-    return _mm256_sub_pd(_mm256_sub_pd(_mm256_loadu_pd(x + 4 * b.i), _mm256_loadu_pd(x + 4 * b.j)),
-                         _mm256_set_pd(0.0, s[2], s[1], s[0]));
+    for (; k < count; ++k) {
+      std::uint32_t i = 0;
+      std::uint32_t j = 0;
+      const __m256d d = pair_at(k, i, j);
+      one(i, j, d);
+    }
   };
-  p = 0;
-  for (; p + 4 <= boundary_count; p += 4) {
-    std::uint32_t i[4];
-    std::uint32_t j[4];
-    __m256d d[4];
-    for (int q = 0; q < 4; ++q) {
-      i[q] = boundary[p + q].i;
-      j[q] = boundary[p + q].j;
-      d[q] = separation(boundary[p + q]);
-    }
-    four(i, j, d);
-  }
-  for (; p < boundary_count; ++p) one(boundary[p].i, boundary[p].j, separation(boundary[p]));
+  // Locals, not reads through `in`, which the stores into f might alias.
+  const auto* const interior = in.interior;
+  const auto* const boundary = in.boundary;
+  auto position = [&](std::uint32_t i) { return _mm256_loadu_pd(x + 4 * i); };
+  sweep(in.interior_count, [&](std::size_t k, std::uint32_t& i, std::uint32_t& j) {
+    i = interior[k].first;
+    j = interior[k].second;
+    return _mm256_sub_pd(position(i), position(j));
+  });
+  sweep(in.boundary_count, [&](std::size_t k, std::uint32_t& i, std::uint32_t& j) {
+    const auto& b = boundary[k];
+    i = b.i;
+    j = b.j;
+    const Vec<3> s = box.image_shift(b.image);
+    return _mm256_sub_pd(_mm256_sub_pd(position(i), position(j)),
+                         _mm256_set_pd(0.0, s[2], s[1], s[0]));
+  });
 
   totals.energy = energy;
   totals.r2_sum = r2_sum;
   totals.touching = touching;
-  alignas(32) double v[3][4];
-  _mm256_store_pd(v[0], virial0);
-  _mm256_store_pd(v[1], virial1);
-  _mm256_store_pd(v[2], virial2);
-  for (int b = 0; b < 3; ++b) totals.virial[b] = Quad{v[b][0], v[b][1], v[b][2], v[b][3]};
+  totals.virial[0] = virial0;  // __m256d is GCC's vector of four doubles too
+  totals.virial[1] = virial1;
+  totals.virial[2] = virial2;
 }
 
 #pragma GCC pop_options

@@ -364,6 +364,9 @@ TEST(PaddedForces, ParticleTouchingItsOwnImage) {
   bool self = false;
   for (const auto& p : list.boundary()) self = self || p.i == p.j;
   ASSERT_TRUE(self) << "no particle is listed with its own image";
+  // AVX2 takes the pairs four at a time and the rest one at a time: both ways are on the path.
+  ASSERT_GE(list.boundary().size() % 4, 1u);
+  ASSERT_GE(list.boundary().size(), 5u);
   const HarmonicContact contact(kStiffness);
   std::vector<Vec<3>> portable;
   PairSums<3> portable_sums;
