@@ -39,9 +39,10 @@ namespace detail {
 // IEEE operations on every value in the same order as pair_forces_by_twos (r^2 as Eigen's
 // squaredNorm, (d_x^2 + d_y^2) + d_z^2, each term as HarmonicContact's, every sum in the list's
 // order; no fused multiply-add), so the same bits on any processor. With the copies (two passes
-// over the particles), in 3D N = 512 (fastest of 5, docs/benchmarks.md): one pair at a time
-// 0.71-0.82x the time of that loop by AVX2 and 0.84-0.98x by SSE2, and four pairs at a time by
-// AVX2 0.80-0.85x the time of one pair at a time in most processes.
+// over the particles), an evaluation with energy in 3D N = 512 at p~ = 1e-3 (fastest of 5 in
+// each of three processes, docs/benchmarks.md): 9.9-10.2 us by that loop, 7.7-8.2 us one pair
+// at a time by AVX2, 8.8-14.0 us by SSE2; forces alone, four pairs at a time against one (three
+// pairs of alternated processes), 7.1-10.4 us against 9.0-13.9 us.
 template <PairExtras kExtras>
 double padded_pair_forces3(const Configuration<3>& c, const NeighborList<3>& list,
                            const HarmonicContact& contact, std::vector<Vec<3>>& force,
