@@ -456,6 +456,15 @@ template double LbfgsMemory::direction<3>(double, const double*, double*, double
 // each of two passes, and memory 6 and 8 were measured again (40 strain steps of six packings
 // each of 2D N = 1024 and 3D N = 512 at p~ = 1e-3, two rounds): CPU time summed 2D 5.14 s
 // (memory 4), 5.60 s (6), 5.94 s (8), 3D 6.50, 6.32 and 6.41 s. 4 stays.
+
+// The touching pairs' signature, for LbfgsParams::settle_iterations, is computed on every
+// kSettleStride-th iteration only: it costs 7-8% of an evaluation in 3D and 35% in 2D
+// (BM_ForcesEnergy, docs/benchmarks.md). 3D N = 512 at p~ = 1e-3, twelve packings, 50 strain
+// steps: watched on every iteration (by a signature then costing 20% of an evaluation), 188.6k
+// evaluations and 508 factorisations; on every fifth, 201.8k and 487; CPU time 0.92x and 0.90x
+// that without the rule (five alternated rounds).
+constexpr int kSettleStride = 5;
+
 template <int D>
 RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double force_tol,
                         long long max_iterations, LbfgsWorkspace& ws) {
@@ -499,7 +508,25 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
 
   if (!std::isfinite(fmax)) return finish(false, "non-finite force");
   if (fmax < force_tol) return finish(true, "force below tolerance");
+  // Whether the contacts have settled (LbfgsParams::settle_iterations): the touching pairs'
+  // signature at the end of every kSettleStride-th iteration (the evaluations of those
+  // iterations compute it, the last one's stands), and the iterations since it last changed.
+  // Watched only where it can stop L-BFGS before force_tol.
+  const double settle_force = params.settle_below * fmax;
+  const bool watch = params.settle_iterations > 0 && settle_force > force_tol;
+  std::uint64_t signature = 0;
+  long long settled = -1;  // none yet
   for (it = 1; it <= max_iterations; ++it) {
+    if (watch && (it - 1) % kSettleStride == 0 && it > 1) {
+      settled =
+          settled >= 0 && system.touching_signature == signature ? settled + kSettleStride : 0;
+      signature = system.touching_signature;
+      if (settled >= params.settle_iterations && fmax < settle_force) {
+        --it;  // the iterations made
+        return finish(true, "contacts settled");
+      }
+    }
+    const bool sign = watch && it % kSettleStride == 0;
     double slope = 0.0;
     double step_max = 0.0;
     direction(slope, step_max);
@@ -522,7 +549,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
         pass_axpy(avx2, x, delta, d, dofs);
         system.note_moved(std::abs(delta) * step_max);
         applied = alpha;
-        const double e = system.evaluate_energy();
+        const double e = system.evaluate_energy(sign);
         if (!std::isfinite(e)) {
           alpha *= 0.5;
           continue;
@@ -547,7 +574,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
         // Back to the start of the line search (up to round-off), forces evaluated there.
         pass_axpy(avx2, x, -applied, d, dofs);
         system.note_moved(applied * step_max);
-        energy = system.evaluate_energy();
+        energy = system.evaluate_energy(sign);
         fmax = system.max_force();
         take_gradient();
       }

@@ -21,8 +21,10 @@
 // Stops when the largest net force is below force_tol (absolute, K D_s), after max_iterations,
 // when a line search fails even along steepest descent, or after max_stalled iterations
 // without progress (a new lowest largest force, or an energy fallen by more than 1e-9 of it);
-// the result says which. On a failed line search the positions are those of the last accepted
-// step (up to round-off) and the forces are evaluated there.
+// the result says which. With settle_iterations, it also stops, as converged (reason "contacts
+// settled"), once the contacts have settled: what is left is the convergence in the new basin,
+// which Newton does in a few steps. On a failed line search the positions are those of the last
+// accepted step (up to round-off) and the forces are evaluated there.
 #pragma once
 
 #include <cstddef>
@@ -40,6 +42,12 @@ struct LbfgsParams {
   double initial_gamma = 0.1;  // first step -gamma F / K: below 1 / (largest eigenvalue of H)
   int max_backtracks = 20;     // halvings of the step in a line search
   long long max_stalled = 1000;
+  // Stop once the contacts have settled: after settle_iterations iterations in a row whose
+  // steps made or broke no contact (the same System::touching_signature after each), with the
+  // largest force below settle_below times its value at the start. 0: off (the default here;
+  // Newton's fallbacks use it, NewtonParams::lbfgs).
+  int settle_iterations = 0;
+  double settle_below = 1e-2;
 };
 
 // The L-BFGS inverse Hessian of the last pairs (s_j, y_j) over gamma I, in the compact form of

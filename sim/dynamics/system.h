@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include "sim/geometry/configuration.h"
@@ -36,6 +37,9 @@ struct System {
   NeighborList<D> list;
   std::vector<Vec<D>> force;
   long long force_evaluations = 0;
+  // The touching pairs' signature (touching_pair_signature) at the last evaluate_energy that
+  // asked for it.
+  std::uint64_t touching_signature = 0;
 
   // Forces only; returns the largest |F_i|.
   double evaluate_forces() {
@@ -44,9 +48,10 @@ struct System {
     return max_force();
   }
 
-  // Forces and energy; returns the energy.
-  double evaluate_energy() {
-    const double energy = compute_forces_energy<D>(config, list, contact, force);
+  // Forces and energy, and with_signature also touching_signature; returns the energy.
+  double evaluate_energy(bool with_signature = false) {
+    const double energy = compute_forces_energy<D>(config, list, contact, force,
+                                                   with_signature ? &touching_signature : nullptr);
     ++force_evaluations;
     return energy;
   }

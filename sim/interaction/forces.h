@@ -9,6 +9,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include "sim/geometry/neighbor_list.h"
@@ -24,10 +25,24 @@ struct PairSums {
   Mat<D> virial = Mat<D>::Zero();
   double r2_sum = 0.0;  // sum of r^2 over touching pairs (pressure control's derivative)
   long long touching = 0;
+  std::uint64_t touching_signature = 0;  // with kEnergyAndSignature: touching_pair_signature
 };
 
+// The signature of a set of touching pairs (i, j), listed with i <= j, is the sum (mod 2^64) of
+// this over its pairs: the same for the same set in any order, and different when a contact is
+// made or broken but for a coincidence (the sums of i j, i and j and the count would all have to
+// stay as they were). Integer sums, so every form of the pair loop gives the same. L-BFGS
+// watches it to see when the contacts have settled after an instability
+// (LbfgsParams::settle_iterations).
+inline constexpr std::uint64_t kSignatureOffsetI = 0x9E3779B9u;  // so that i + it < 2^32
+inline constexpr std::uint64_t kSignatureOffsetJ = 0x7F4A7C15u;
+inline std::uint64_t touching_pair_signature(std::uint32_t i, std::uint32_t j) {
+  return (i + kSignatureOffsetI) * (j + kSignatureOffsetJ);
+}
+
 // What a force evaluation computes besides the forces. What is not asked for is not computed.
-enum class PairExtras { kNone, kEnergy, kSums };
+// kEnergyAndSignature: the energy and the touching pairs' signature (touching_pair_signature).
+enum class PairExtras { kNone, kEnergy, kEnergyAndSignature, kSums };
 
 namespace detail {
 
@@ -55,10 +70,12 @@ double pair_forces_by_twos(const Configuration<D>& c, const NeighborList<D>& lis
                            const HarmonicContact& contact, std::vector<Vec<D>>& force,
                            PairSums<D>* sums) {
   constexpr bool kWithEnergy = kExtras != PairExtras::kNone;
+  constexpr bool kWithSignature = kExtras == PairExtras::kEnergyAndSignature;
   constexpr bool kWithSums = kExtras == PairExtras::kSums;
   force.assign(c.position.size(), Vec<D>::Zero());
   Vec<D>* f = force.data();
   double energy = 0.0;
+  std::uint64_t signature = 0;
   double r2_sum = 0.0;
   long long touching = 0;
   Mat<D> virial = Mat<D>::Zero();
@@ -67,6 +84,7 @@ double pair_forces_by_twos(const Configuration<D>& c, const NeighborList<D>& lis
     f[i] += fij;
     f[j] -= fij;
     if constexpr (kWithEnergy) energy += t.energy;
+    if constexpr (kWithSignature) signature += touching_pair_signature(i, j);
     if constexpr (kWithSums) {
       virial.noalias() += d * fij.transpose();
       r2_sum += r2;
@@ -96,6 +114,7 @@ double pair_forces_by_twos(const Configuration<D>& c, const NeighborList<D>& lis
         holding = false;
       });
   if (holding) add(held.i, held.j, held.d, held.r2, contact(std::sqrt(held.r2), held.sigma));
+  if constexpr (kWithSignature) sums->touching_signature = signature;
   if constexpr (kWithSums) {
     sums->energy = energy;
     sums->virial = virial;
@@ -107,8 +126,9 @@ double pair_forces_by_twos(const Configuration<D>& c, const NeighborList<D>& lis
 
 }  // namespace detail
 
-// Sets force[i] to the net contact force on i; returns the energy with kEnergy or kSums (else
-// 0), and with kSums also fills *sums (energy, virial, r^2 sum, touching pairs).
+// Sets force[i] to the net contact force on i; returns the energy (but with kNone: 0); with
+// kSums also fills *sums (energy, virial, r^2 sum, touching pairs), with kEnergyAndSignature
+// its touching_signature.
 template <int D, PairExtras kExtras>
 double accumulate_pair_forces(const Configuration<D>& c, const NeighborList<D>& list,
                               const HarmonicContact& contact, std::vector<Vec<D>>& force,
@@ -130,11 +150,20 @@ void compute_forces(const Configuration<D>& c, const NeighborList<D>& list,
 }
 
 // Sets force[i] to the net contact force on i and returns the energy: what a line search needs,
-// without the virial and the pressure-control sums.
+// without the virial and the pressure-control sums; and, if asked, the touching pairs'
+// signature (touching_pair_signature).
 template <int D>
 double compute_forces_energy(const Configuration<D>& c, const NeighborList<D>& list,
-                             const HarmonicContact& contact, std::vector<Vec<D>>& force) {
-  return accumulate_pair_forces<D, PairExtras::kEnergy>(c, list, contact, force, nullptr);
+                             const HarmonicContact& contact, std::vector<Vec<D>>& force,
+                             std::uint64_t* touching_signature = nullptr) {
+  if (touching_signature == nullptr) {
+    return accumulate_pair_forces<D, PairExtras::kEnergy>(c, list, contact, force, nullptr);
+  }
+  PairSums<D> sums;
+  const double energy =
+      accumulate_pair_forces<D, PairExtras::kEnergyAndSignature>(c, list, contact, force, &sums);
+  *touching_signature = sums.touching_signature;
+  return energy;
 }
 
 }  // namespace sim

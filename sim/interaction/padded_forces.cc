@@ -42,6 +42,7 @@ struct Inputs {
 
 struct Totals {
   double energy = 0.0;
+  std::uint64_t signature = 0;  // with kEnergyAndSignature (touching_pair_signature)
   double r2_sum = 0.0;
   long long touching = 0;
   Quad virial[3] = {};  // the virial's columns W(., b), lane a = W(a, b)
@@ -54,8 +55,10 @@ template <PairExtras kExtras>
 [[gnu::noinline]] void pair_loop_sse2(const Inputs& in, const double* __restrict x,
                                       double* __restrict f, Totals& totals) {
   constexpr bool kWithEnergy = kExtras != PairExtras::kNone;
+  constexpr bool kWithSignature = kExtras == PairExtras::kEnergyAndSignature;
   constexpr bool kWithSums = kExtras == PairExtras::kSums;
   double energy = 0.0;
+  std::uint64_t signature = 0;
   double r2_sum = 0.0;
   long long touching = 0;
   Quad virial0 = {};
@@ -79,6 +82,7 @@ template <PairExtras kExtras>
     store4(f + 4 * i, load4(f + 4 * i) + fij);
     store4(f + 4 * j, load4(f + 4 * j) - fij);
     if constexpr (kWithEnergy) energy += t.energy;
+    if constexpr (kWithSignature) signature += touching_pair_signature(i, j);
     if constexpr (kWithSums) {
       virial0 += d * splat4(fij[0]);
       virial1 += d * splat4(fij[1]);
@@ -98,6 +102,7 @@ template <PairExtras kExtras>
     visit(p.i, p.j, (load4(x + 4 * p.i) - load4(x + 4 * p.j)) - shift);
   }
   totals.energy = energy;
+  totals.signature = signature;
   totals.r2_sum = r2_sum;
   totals.touching = touching;
   totals.virial[0] = virial0;
@@ -120,6 +125,7 @@ template <PairExtras kExtras>
 [[gnu::noinline]] void pair_loop_avx2(const Inputs& in, const double* __restrict x,
                                       double* __restrict f, Totals& totals) {
   constexpr bool kWithEnergy = kExtras != PairExtras::kNone;
+  constexpr bool kWithSignature = kExtras == PairExtras::kEnergyAndSignature;
   constexpr bool kWithSums = kExtras == PairExtras::kSums;
   const HarmonicContact contact = *in.contact;
   const double stiffness = contact.stiffness();
@@ -129,6 +135,10 @@ template <PairExtras kExtras>
   const double* const diameter = in.diameter;
   const LeesEdwardsBox<3> box = *in.box;
   double energy = 0.0;
+  std::uint64_t signature = 0;                  // of the pairs taken one at a time
+  __m256i signature4 = _mm256_setzero_si256();  // of those taken four at a time, by lane
+  const __m256i offset_i = _mm256_set1_epi64x(static_cast<long long>(kSignatureOffsetI));
+  const __m256i offset_j = _mm256_set1_epi64x(static_cast<long long>(kSignatureOffsetJ));
   double r2_sum = 0.0;
   long long touching = 0;
   __m256d virial0 = _mm256_setzero_pd();
@@ -173,6 +183,16 @@ template <PairExtras kExtras>
     const __m256d on = _mm256_cmp_pd(r2, _mm256_mul_pd(sigma, sigma), _CMP_LT_OQ);
     const int mask = _mm256_movemask_pd(on);
     if (mask == 0) return;
+    if constexpr (kWithSignature) {
+      // touching_pair_signature of the four, zero where not touching: (i + a) (j + b) by
+      // 32 x 32 -> 64-bit products (both factors are below 2^32).
+      const __m256i iv = _mm256_add_epi64(
+          _mm256_cvtepu32_epi64(_mm_loadu_si128(reinterpret_cast<const __m128i*>(i))), offset_i);
+      const __m256i jv = _mm256_add_epi64(
+          _mm256_cvtepu32_epi64(_mm_loadu_si128(reinterpret_cast<const __m128i*>(j))), offset_j);
+      signature4 = _mm256_add_epi64(
+          signature4, _mm256_and_si256(_mm256_mul_epu32(iv, jv), _mm256_castpd_si256(on)));
+    }
     const __m256d r = _mm256_sqrt_pd(r2);
     const __m256d overlap = _mm256_sub_pd(sigma, r);
     alignas(32) double fo[4];
@@ -199,6 +219,7 @@ template <PairExtras kExtras>
     if (!(r2 < sigma * sigma)) return;
     const PairTerm t = contact(std::sqrt(r2), sigma);
     add(i, j, d, t.force_over_r, t.energy, r2);
+    if constexpr (kWithSignature) signature += touching_pair_signature(i, j);
   };
 
   // The listed pairs [0, count), pair k's particles and separation by pair_at(k, i, j): four at
@@ -237,7 +258,13 @@ template <PairExtras kExtras>
                          _mm256_set_pd(0.0, s[2], s[1], s[0]));
   });
 
+  if constexpr (kWithSignature) {
+    alignas(32) std::uint64_t lanes[4];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), signature4);
+    signature += (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);  // mod 2^64: any order
+  }
   totals.energy = energy;
+  totals.signature = signature;
   totals.r2_sum = r2_sum;
   totals.touching = touching;
   totals.virial[0] = virial0;  // __m256d is GCC's vector of four doubles too
@@ -298,6 +325,9 @@ double padded_pair_forces3(const Configuration<3>& c, const NeighborList<3>& lis
   force.resize(n);
   const double* f = s.f.data();
   for (std::size_t i = 0; i < n; ++i) force[i] = Vec<3>(f[4 * i], f[4 * i + 1], f[4 * i + 2]);
+  if constexpr (kExtras == PairExtras::kEnergyAndSignature) {
+    sums->touching_signature = totals.signature;
+  }
   if constexpr (kExtras == PairExtras::kSums) {
     sums->energy = totals.energy;
     for (int b = 0; b < 3; ++b) {
@@ -317,6 +347,11 @@ template double padded_pair_forces3<PairExtras::kEnergy>(const Configuration<3>&
                                                          const NeighborList<3>&,
                                                          const HarmonicContact&,
                                                          std::vector<Vec<3>>&, PairSums<3>*, bool);
+template double padded_pair_forces3<PairExtras::kEnergyAndSignature>(const Configuration<3>&,
+                                                                     const NeighborList<3>&,
+                                                                     const HarmonicContact&,
+                                                                     std::vector<Vec<3>>&,
+                                                                     PairSums<3>*, bool);
 template double padded_pair_forces3<PairExtras::kSums>(const Configuration<3>&,
                                                        const NeighborList<3>&,
                                                        const HarmonicContact&, std::vector<Vec<3>>&,

@@ -9,6 +9,7 @@
 #include <benchmark/benchmark.h>
 
 #include <Eigen/SparseCholesky>
+#include <chrono>
 #include <cstdio>
 #include <map>
 #include <tuple>
@@ -88,6 +89,40 @@ void BM_Forces(benchmark::State& state) {
   state.counters["per_particle"] =
       benchmark::Counter(static_cast<double>(n) * static_cast<double>(state.iterations()),
                          benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
+// Evaluations with the energy, without and with the touching pairs' signature (as L-BFGS makes
+// them). Each iteration makes both, one after the other (in turns first), so that the two are
+// timed in the same state of the machine, whose speed changes between processes and within one
+// (docs/benchmarks.md): the counters without_sig and with_sig are their mean times, and
+// with_sig / without_sig is the signature's cost.
+template <int D>
+void BM_ForcesEnergy(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const double p_tilde = p_tilde_arg(state);
+  auto system = prepared_system<D>(n, p_tilde);
+  std::uint64_t signature = 0;
+  double seconds[2] = {0.0, 0.0};
+  bool first = false;  // which of the two comes first, alternately
+  for (auto _ : state) {
+    double total = 0.0;
+    first = !first;
+    for (const bool with_signature : {first, !first}) {
+      const auto t0 = std::chrono::steady_clock::now();
+      benchmark::DoNotOptimize(
+          sim::compute_forces_energy<D>(system.config, system.list, system.contact, system.force,
+                                        with_signature ? &signature : nullptr));
+      const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      seconds[with_signature ? 1 : 0] += t;
+      total += t;
+    }
+    state.SetIterationTime(total);
+  }
+  benchmark::DoNotOptimize(signature);
+  const double count = static_cast<double>(state.iterations());
+  state.counters["without_sig"] = seconds[0] / count;
+  state.counters["with_sig"] = seconds[1] / count;
+  state.counters["ratio"] = seconds[1] / seconds[0];
 }
 
 // One neighbor-list build (cells, then the sorted pairs) at the prepared packing.
@@ -211,6 +246,8 @@ void MatchedArgs(benchmark::internal::Benchmark* b, int n) {
 
 BENCHMARK(BM_Forces<2>)->Apply([](auto* b) { ForceArgs(b, 1024); });
 BENCHMARK(BM_Forces<3>)->Apply([](auto* b) { ForceArgs(b, 512); });
+BENCHMARK(BM_ForcesEnergy<2>)->Apply([](auto* b) { ForceArgs(b, 1024); }) -> UseManualTime();
+BENCHMARK(BM_ForcesEnergy<3>)->Apply([](auto* b) { ForceArgs(b, 512); }) -> UseManualTime();
 BENCHMARK(BM_NeighborBuild<2>)->Apply([](auto* b) { ForceArgs(b, 1024); });
 BENCHMARK(BM_NeighborBuild<3>)->Apply([](auto* b) { ForceArgs(b, 512); });
 BENCHMARK(BM_StrainStep<2>)->Apply([](auto* b) { StepArgs(b, 1024); }) -> Iterations(3);

@@ -9,6 +9,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <limits>
 #include <random>
@@ -288,6 +289,7 @@ TYPED_TEST(ForceInvariants, KernelsGiveTheBitsOfOnePairAtATime) {
   const Configuration<D> full = overlapping_configuration<D>(0.37, 7);
   int odd = 0;
   int even = 0;
+  std::vector<std::uint64_t> signatures;  // of each drop's touching pairs
   for (int drop = 0; drop < 6; ++drop) {
     Configuration<D> c = full;
     c.position.resize(c.position.size() - drop);
@@ -307,8 +309,10 @@ TYPED_TEST(ForceInvariants, KernelsGiveTheBitsOfOnePairAtATime) {
           expected.virial.noalias() += d * fij.transpose();
           expected.r2_sum += r2;
           ++expected.touching;
+          expected.touching_signature += touching_pair_signature(i, j);
         });
     (expected.touching % 2 == 1 ? odd : even) += 1;
+    signatures.push_back(expected.touching_signature);
     SCOPED_TRACE(std::to_string(expected.touching) + " touching pairs");
     auto expect_reference_forces = [&](const std::vector<Vec<D>>& f) {
       ASSERT_EQ(f.size(), reference.size());
@@ -329,6 +333,10 @@ TYPED_TEST(ForceInvariants, KernelsGiveTheBitsOfOnePairAtATime) {
     expect_reference_forces(f);
     EXPECT_EQ(compute_forces_energy<D>(c, list, contact, f), expected.energy);
     expect_reference_forces(f);
+    std::uint64_t signature = 0;
+    EXPECT_EQ(compute_forces_energy<D>(c, list, contact, f, &signature), expected.energy);
+    expect_reference_forces(f);
+    EXPECT_EQ(signature, expected.touching_signature);
     compute_forces<D, false>(c, list, contact, f);
     expect_reference_forces(f);
     if constexpr (D == 3) {
@@ -344,11 +352,23 @@ TYPED_TEST(ForceInvariants, KernelsGiveTheBitsOfOnePairAtATime) {
       expect_reference_forces(f);
       detail::padded_pair_forces3<PairExtras::kNone>(c, list, contact, f, nullptr, false);
       expect_reference_forces(f);
+      PairSums<D> signed_sums;
+      EXPECT_EQ(detail::padded_pair_forces3<PairExtras::kEnergyAndSignature>(c, list, contact, f,
+                                                                             &signed_sums, false),
+                expected.energy);
+      expect_reference_forces(f);
+      EXPECT_EQ(signed_sums.touching_signature, expected.touching_signature);
     }
   }
   // Both parities were exercised.
   EXPECT_GT(odd, 0);
   EXPECT_GT(even, 0);
+  // Each drop removed touching pairs, and each set of them has its own signature.
+  for (std::size_t a = 0; a < signatures.size(); ++a) {
+    for (std::size_t b = a + 1; b < signatures.size(); ++b) {
+      EXPECT_NE(signatures[a], signatures[b]) << "drops " << a << " and " << b;
+    }
+  }
 }
 
 TEST(PaddedForces, ParticleTouchingItsOwnImage) {
@@ -372,9 +392,18 @@ TEST(PaddedForces, ParticleTouchingItsOwnImage) {
   PairSums<3> portable_sums;
   detail::pair_forces_by_twos<3, PairExtras::kSums>(c, list, contact, portable, &portable_sums);
   ASSERT_GT(portable_sums.touching, 0);
+  PairSums<3> portable_signed;
+  std::vector<Vec<3>> unused;
+  detail::pair_forces_by_twos<3, PairExtras::kEnergyAndSignature>(c, list, contact, unused,
+                                                                  &portable_signed);
   for (const bool avx2 : {false, true}) {
     SCOPED_TRACE(avx2 ? "AVX2 where the processor has it" : "SSE2");
     std::vector<Vec<3>> f;
+    PairSums<3> signed_sums;
+    detail::padded_pair_forces3<PairExtras::kEnergyAndSignature>(c, list, contact, f, &signed_sums,
+                                                                 avx2);
+    // The signature of the pairs taken four at a time and of the rest one at a time.
+    EXPECT_EQ(signed_sums.touching_signature, portable_signed.touching_signature);
     PairSums<3> sums;
     detail::padded_pair_forces3<PairExtras::kSums>(c, list, contact, f, &sums, avx2);
     EXPECT_EQ(sums.touching, portable_sums.touching);

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <random>
 #include <string>
 #include <vector>
@@ -189,6 +190,39 @@ TYPED_TEST(Lbfgs, Avx2AndSse2GiveTheSameBits) {
     EXPECT_EQ(a.max_force, b.max_force) << n;
     for (int i = 0; i < n; ++i) EXPECT_EQ(sse2.config.position[i], avx2.config.position[i]) << i;
   }
+}
+
+TYPED_TEST(Lbfgs, StopsOnceTheContactsHaveSettled) {
+  constexpr int D = TypeParam::value;
+  // In the basin of a packing (moved by 1e-3 D_s, overlaps ~1e-2 D_s at p~ = 0.05) no contact is
+  // made or broken: with settle_iterations, L-BFGS stops as settled once that many iterations
+  // have kept the contacts (checked every few iterations, so within one more stride) and the
+  // force has fallen below settle_below of its start, long before the tight tolerance.
+  const Configuration<D> start = perturbed<D>(9);
+  System<D> s = system_of(start);
+  s.evaluate_energy(true);
+  const std::uint64_t signature0 = s.touching_signature;
+  LbfgsParams params;
+  params.settle_iterations = 10;
+  params.settle_below = 0.5;
+  LbfgsWorkspace ws;
+  const RelaxResult r = lbfgs_relax(s, params, kTightForceTol, 1000000, ws);
+  ASSERT_TRUE(r.converged) << r.reason;
+  EXPECT_EQ(r.reason, "contacts settled");
+  EXPECT_GE(r.iterations, params.settle_iterations);
+  EXPECT_LE(r.iterations, 2 * params.settle_iterations);
+  EXPECT_GT(r.max_force, kTightForceTol);
+  s.evaluate_energy(true);
+  EXPECT_EQ(s.touching_signature, signature0);
+  EXPECT_EQ(s.evaluate_forces(), r.max_force);
+  // Where settle_below of the starting force is not above the target, the rule cannot end the
+  // relaxation first and is not watched: the target is reached, as without it.
+  System<D> strict = system_of(start);
+  params.settle_below = 1e-20;
+  const RelaxResult rs = lbfgs_relax(strict, params, kTightForceTol, 1000000, ws);
+  ASSERT_TRUE(rs.converged) << rs.reason;
+  EXPECT_EQ(rs.reason, "force below tolerance");
+  EXPECT_LT(rs.max_force, kTightForceTol);
 }
 
 TYPED_TEST(Lbfgs, RelaxesDeepOverlaps) {
