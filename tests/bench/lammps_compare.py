@@ -425,7 +425,7 @@ def yieldscale_kernel(build):
     if not os.access(exe, os.X_OK):
         return None
     try:
-        _, _, out = bl.run_timed([exe, "--benchmark_filter=BM_Forces",
+        _, _, out = bl.run_timed([exe, "--benchmark_filter=BM_Forces<",
                                   "--benchmark_format=json", "--benchmark_repetitions=3",
                                   "--benchmark_report_aggregates_only"], what="sim_bench")
     except bl.BenchError as e:   # optional: the report says n/a
@@ -433,7 +433,7 @@ def yieldscale_kernel(build):
         return None
     res = {}
     for b in json.loads(out)["benchmarks"]:
-        if b.get("aggregate_name") == "median":
+        if b.get("aggregate_name") == "median" and "per_particle" in b:
             res[b["run_name"]] = b["per_particle"] * 1e9
     return res
 
