@@ -29,11 +29,10 @@ struct PairSums {
 };
 
 // The signature of a set of touching pairs (i, j), listed with i <= j, is the sum (mod 2^64) of
-// this over its pairs: the same for the same set in any order, and different when a contact is
-// made or broken but for a coincidence (the sums of i j, i and j and the count would all have to
-// stay as they were). Integer sums, so every form of the pair loop gives the same. L-BFGS
-// watches it to see when the contacts have settled after an instability
-// (LbfgsParams::settle_iterations).
+// this over its pairs: the same for the same set in any order, and different when contacts are
+// made or broken unless, by coincidence, those made and those broken have equal sums of it.
+// Integer sums, so every form of the pair loop gives the same. L-BFGS watches it to see when the
+// contacts have settled after an instability (LbfgsParams::settle_iterations).
 inline constexpr std::uint64_t kSignatureOffsetI = 0x9E3779B9u;  // so that i + it < 2^32
 inline constexpr std::uint64_t kSignatureOffsetJ = 0x7F4A7C15u;
 inline std::uint64_t touching_pair_signature(std::uint32_t i, std::uint32_t j) {
