@@ -458,7 +458,7 @@ template double LbfgsMemory::direction<3>(double, const double*, double*, double
 // (memory 4), 5.60 s (6), 5.94 s (8), 3D 6.50, 6.32 and 6.41 s. 4 stays.
 
 // The touching pairs' signature, for LbfgsParams::settle_iterations, is computed on every
-// kSettleStride-th iteration only: it costs 7-8% of an evaluation in 3D and 35% in 2D
+// kSettleStride-th iteration only: it costs 7-8% of an evaluation in 3D and 34-37% in 2D
 // (BM_ForcesEnergy, docs/benchmarks.md). 3D N = 512 at p~ = 1e-3, twelve packings, 50 strain
 // steps: watched on every iteration (by a signature then costing 20% of an evaluation), 188.6k
 // evaluations and 508 factorisations; on every fifth, 201.8k and 487; CPU time 0.92x and 0.90x
@@ -517,16 +517,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
   std::uint64_t signature = 0;
   long long settled = -1;  // none yet
   for (it = 1; it <= max_iterations; ++it) {
-    if (watch && (it - 1) % kSettleStride == 0 && it > 1) {
-      settled =
-          settled >= 0 && system.touching_signature == signature ? settled + kSettleStride : 0;
-      signature = system.touching_signature;
-      if (settled >= params.settle_iterations && fmax < settle_force) {
-        --it;  // the iterations made
-        return finish(true, "contacts settled");
-      }
-    }
-    const bool sign = watch && it % kSettleStride == 0;
+    const bool with_signature = watch && it % kSettleStride == 0;
     double slope = 0.0;
     double step_max = 0.0;
     direction(slope, step_max);
@@ -549,7 +540,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
         pass_axpy(avx2, x, delta, d, dofs);
         system.note_moved(std::abs(delta) * step_max);
         applied = alpha;
-        const double e = system.evaluate_energy(sign);
+        const double e = system.evaluate_energy(with_signature);
         if (!std::isfinite(e)) {
           alpha *= 0.5;
           continue;
@@ -574,7 +565,7 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
         // Back to the start of the line search (up to round-off), forces evaluated there.
         pass_axpy(avx2, x, -applied, d, dofs);
         system.note_moved(applied * step_max);
-        energy = system.evaluate_energy(sign);
+        energy = system.evaluate_energy(with_signature);
         fmax = system.max_force();
         take_gradient();
       }
@@ -606,6 +597,14 @@ RelaxResult lbfgs_relax(System<D>& system, const LbfgsParams& params, double for
       best_it = it;
     } else if (it - best_it > params.max_stalled) {
       return finish(false, "no progress");
+    }
+    if (with_signature) {
+      settled =
+          settled >= 0 && system.touching_signature == signature ? settled + kSettleStride : 0;
+      signature = system.touching_signature;
+      if (settled >= params.settle_iterations && fmax < settle_force) {
+        return finish(true, "contacts settled");
+      }
     }
   }
   it = max_iterations;

@@ -119,14 +119,15 @@ struct NewtonParams {
   // L-BFGS, far from equilibrium and in the fallbacks, hands back to Newton once 25 of its
   // iterations in a row have made or broken no contact and the largest force has fallen 100x
   // (LbfgsParams::settle_iterations), if that comes before its target: the instability has been
-  // crossed, and what is left is the convergence in the new basin, which took L-BFGS ~100-200
-  // iterations and takes Newton a few steps. Where the reduction is fallback_reduction_cheap
+  // crossed, and what is left is the convergence in the new basin, which took L-BFGS about 120
+  // iterations after the last contact change on average (traces of six packings) and takes
+  // Newton a few steps. Where the reduction is fallback_reduction_cheap
   // (1e-2) the target comes first.
   // NOTE: 50 strain steps of twelve 3D N = 512 packings at p~ = 1e-3 (the matched tolerance of
   // the LAMMPS comparison): 201.8k force evaluations against 275.2k, 487 factorisations against
   // 410, CPU time 0.90x (five alternated rounds; docs/benchmarks.md). Other settings (watched on
   // every iteration): 15-50 iterations and 3e-3-1e-1 trade evaluations (186.4k-218.9k) against
-  // factorisations (455-590), for the same time or more.
+  // factorisations (455-590); the four timed took 0.914-1.001x against 0.918x for these.
   LbfgsParams lbfgs{.settle_iterations = 25};
   // With a factorisation of an earlier H (an earlier step, or an earlier strain step), the step
   // solves the current (H + lambda I) dx = F - <F> by conjugate gradients preconditioned with
